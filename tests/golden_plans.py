@@ -1,0 +1,70 @@
+"""Seeded plans whose records must not change when the quantum path is re-engineered.
+
+``python tests/golden_plans.py`` rewrites ``tests/data/golden_plans.json`` (only do that on
+purpose: the file pins what a seeded plan samples). ``test_golden_plans.py`` replays every case.
+Records keep everything but wall times and the executed gates (gates have their own exact test:
+composed counts equal a direct count of the circuit that runs).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import qbrl
+from qbrl.planning import LookaheadPlanner
+
+DATA = Path(__file__).parent / "data" / "golden_plans.json"
+SAMPLED = {"reward": "direct", "observation": "direct", "samples": 5}
+
+CASES = {  # name -> (problem, planner keywords, seed)
+    "tiger-exact-h3": ("tiger", {"horizon": 3}, 0),
+    "tiger-classical": ("tiger", {"belief": "classical", **SAMPLED}, 1),
+    "tiger-quantum-exponential": ("tiger", {"belief": "quantum", "backend": "ideal", **SAMPLED}, 2),
+    "tiger-quantum-warm": ("tiger", {"belief": "quantum", "backend": "ideal", "schedule": "warm", **SAMPLED}, 3),
+    "tiger-quantum-optimal": ("tiger", {"belief": "quantum", "backend": "ideal", "schedule": "optimal", **SAMPLED}, 4),
+    "tiger-quantum-fixed1-budget": ("tiger", {"belief": "quantum", "backend": "ideal", "schedule": 1,
+                                              "budget": 40, **SAMPLED}, 5),
+    "robot-quantum-auto": ("robot", {"belief": "quantum", "backend": "ideal", "budget": "auto", **SAMPLED}, 6),
+    "robot-classical-h3": ("robot", {"belief": "classical", "horizon": 3, **SAMPLED}, 7),
+    "gridworld-quantum": ("gridworld", {"belief": "quantum", "backend": "ideal", **SAMPLED}, 8),
+    "random-quantum": ("random:states=3,obs=2,max_parents=2,seed=4",
+                       {"belief": "quantum", "backend": "ideal", "schedule": "exponential", **SAMPLED}, 9),
+    "random-obs-rich-quantum": ("random:states=4,obs=3,max_parents=2,concentration=0.1,seed=1",
+                                {"belief": "quantum", "backend": "ideal", "schedule": "warm", **SAMPLED}, 10),
+}
+
+
+def record(problem: str, kw: dict, seed: int) -> dict:
+    ddn = qbrl.load(problem)
+    planner = LookaheadPlanner(ddn, **kw)
+    r = planner.plan(ddn.initial_belief(), rng=seed)
+    u = r.updates
+    out = {
+        "action": r.action, "q_values": r.q_values.tolist(), "value": r.value,
+        "c_l": r.c_l, "q_l": r.q_l, "c_l_exact": r.c_l_exact, "q_l_exact": r.q_l_exact,
+        "root_observation": None if r.root_observation is None else r.root_observation.tolist(),
+        "stats": {k: {f: v for f, v in vars(s).items() if f != "wall_s"} for k, s in r.stats.items()},
+        "updates": {f: getattr(u, f).tolist() for f in u.__dataclass_fields__},
+    }
+    if planner.belief != "exact":  # one real belief update after the decision, same planner
+        obs = int(np.argmax(r.root_observation[r.action])) if r.root_observation is not None else 0
+        up = planner.update(ddn.initial_belief(), r.action, obs, rng=seed + 100)
+        out["update"] = {"belief": up.belief.reshape(-1).tolist(), "queries": up.queries,
+                         "accepted": up.accepted, "p_estimate": up.p_estimate,
+                         "stats": {f: v for f, v in vars(up.stats).items() if f != "wall_s"}}
+    return json.loads(json.dumps(out, default=list))
+
+
+def main() -> int:
+    data = {name: record(*case) for name, case in CASES.items()}
+    DATA.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {len(data)} cases to {DATA}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
