@@ -18,11 +18,15 @@ from typing import Any
 import networkx as nx
 import numpy as np
 
+from .derived import DerivedCache
 from .errors import ImpossibleEvidence
 from .model import DynamicDecisionNetwork
 
 __all__ = [
     "belief_update",
+    "batch_updates",
+    "dense_evidence_probability",
+    "impossible_evidence",
     "observation_probabilities",
     "expected_reward",
     "evidence_probability",
@@ -31,6 +35,7 @@ __all__ = [
     "DENSE_LIMIT",
 ]
 
+_CACHE = DerivedCache("exact")
 DENSE_LIMIT = 1 << 20  # max entries of a cached dense kernel |S|·|S'|·|O| per action
 
 
@@ -75,7 +80,7 @@ def transition_kernel(ddn: DynamicDecisionNetwork, action: Any) -> np.ndarray | 
         k.flags.writeable = False
         return k
 
-    return ddn.memo(("exact.kernel", a), build)
+    return _CACHE.get(ddn, ("exact.kernel", a), build)
 
 
 def _obs_matrix(ddn, a):
@@ -84,7 +89,7 @@ def _obs_matrix(ddn, a):
         k = transition_kernel(ddn, a)
         return None if k is None else k.sum(axis=1)
 
-    return ddn.memo(("exact.obs", a), build)
+    return _CACHE.get(ddn, ("exact.obs", a), build)
 
 
 def _reward_vector(ddn, a):
@@ -103,7 +108,7 @@ def _reward_vector(ddn, a):
             total = total + _contract(ddn, a, None, anc, ddn.states, extra=extra)
         return total.reshape(-1)
 
-    return ddn.memo(("exact.reward", a), build)
+    return _CACHE.get(ddn, ("exact.reward", a), build)
 
 
 def _ancestors(ddn, name):
@@ -129,11 +134,56 @@ def belief_update(ddn: DynamicDecisionNetwork, belief: Any, action: Any, observa
         ).reshape(-1)
     z = post.sum()
     if not z > 0:
-        raise ImpossibleEvidence(
-            f"observation {ddn.observation_labels[o]!r} has probability 0 after action "
-            f"{ddn.action_labels[a]!r} from this belief"
-        )
+        raise impossible_evidence(ddn, a, o)
     return (post / z).reshape(ddn.state_shape)
+
+
+def dense_evidence_probability(ddn: DynamicDecisionNetwork, belief: np.ndarray, action: int,
+                               observation: int) -> float | None:
+    """P(o | b, a) as one dot product with the cached dense P(o | s, a) where the network is small
+    enough to have it (``None`` otherwise: no inference is run). ``belief`` must be valid."""
+    m = _obs_matrix(ddn, action)
+    if m is None:
+        return None
+    return float(np.asarray(belief, dtype=float).reshape(-1) @ m[:, observation])
+
+
+def impossible_evidence(ddn: DynamicDecisionNetwork, action: int, observation: int, detail: str = "") -> ImpossibleEvidence:
+    """The one :class:`qbrl.ImpossibleEvidence` of every layer, naming the action and observation."""
+    return ImpossibleEvidence(
+        f"observation {ddn.observation_labels[observation]!r} has probability 0 after action "
+        f"{ddn.action_labels[action]!r} from this belief; rejection sampling would never accept{detail}"
+    )
+
+
+def batch_updates(ddn: DynamicDecisionNetwork, beliefs: np.ndarray, actions: np.ndarray,
+                  observations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ``(P(o_i | b_i, a_i) (n,), b'_i (n, S))`` of many queries, vectorised per action.
+
+    ``beliefs`` ``(n, S)`` are valid beliefs over joint states; a row whose P is 0 gets a zero
+    posterior (the caller decides whether that is an error). Dense kernels are used where they
+    exist, :func:`belief_update` per query otherwise.
+    """
+    beliefs = np.asarray(beliefs, dtype=float).reshape(len(actions), -1)
+    actions, observations = np.asarray(actions, dtype=np.int64), np.asarray(observations, dtype=np.int64)
+    n, S = beliefs.shape
+    p, post = np.zeros(n), np.zeros((n, S))
+    for a in np.unique(actions).tolist():
+        rows = np.flatnonzero(actions == a)
+        k = transition_kernel(ddn, a)
+        if k is not None:
+            joint = np.einsum("ns,nst->nt", beliefs[rows], np.moveaxis(k[:, :, observations[rows]], 2, 0))
+            z = joint.sum(axis=1)
+            p[rows] = z
+            ok = z > 0
+            post[rows[ok]] = joint[ok] / z[ok, None]
+            continue
+        for r in rows.tolist():
+            b = beliefs[r].reshape(ddn.state_shape)
+            p[r] = evidence_probability(ddn, b, a, int(observations[r]))
+            if p[r] > 0:
+                post[r] = belief_update(ddn, b, a, int(observations[r])).reshape(-1)
+    return p, post
 
 
 def observation_probabilities(ddn: DynamicDecisionNetwork, belief: Any, action: Any) -> np.ndarray:

@@ -57,7 +57,7 @@ class DynamicDecisionNetwork:
         name: str = "ddn",
     ) -> None:
         self.name = str(name)
-        self._memo: dict[Hashable, Any] = {}
+        self._own: dict[Hashable, Any] = {}
         self._vars: dict[str, Variable] = {}
         for v in variables:
             if not isinstance(v, Variable):
@@ -271,7 +271,7 @@ class DynamicDecisionNetwork:
     @property
     def state_shape(self) -> tuple[int, ...]:
         """Shape of a belief: the cards of :attr:`states`."""
-        return self.memo("state_shape", lambda: tuple(self.card(s) for s in self._states))
+        return self._derive("state_shape", lambda: tuple(self.card(s) for s in self._states))
 
     @property
     def observation_shape(self) -> tuple[int, ...]:
@@ -292,12 +292,12 @@ class DynamicDecisionNetwork:
     @property
     def action_labels(self) -> tuple[str, ...]:
         """Labels of joint actions, by joint index (values joined by ',' when factored)."""
-        return self.memo("action_labels", lambda: self._labels(self._actions))
+        return self._derive("action_labels", lambda: self._labels(self._actions))
 
     @property
     def observation_labels(self) -> tuple[str, ...]:
         """Labels of joint observations, by joint index."""
-        return self.memo("observation_labels", lambda: self._labels(self._observations))
+        return self._derive("observation_labels", lambda: self._labels(self._observations))
 
     def _labels(self, names: tuple[str, ...]) -> tuple[str, ...]:
         shape = tuple(self.card(n) for n in names)
@@ -380,14 +380,18 @@ class DynamicDecisionNetwork:
             table.flags.writeable = False
             return tuple(p for p in ps if p not in vals), table
 
-        return self.memo(("cpt_given_action", self._known(name), a), build)
+        return self._derive(("cpt_given_action", self._known(name), a), build)
 
-    def memo(self, key: Hashable, factory: Callable[[], Any]) -> Any:
-        """Cache of data derived from this (immutable) network, for inference kernels."""
+    def _derive(self, key: Hashable, factory: Callable[[], Any]) -> Any:
+        """The network's own derived values (shapes, labels, sliced CPTs), computed once.
+
+        Only this class uses it: upper layers keep their caches in their own
+        :class:`qbrl.derived.DerivedCache`, so a network is a pure value.
+        """
         try:
-            return self._memo[key]
+            return self._own[key]
         except KeyError:
-            value = self._memo[key] = factory()
+            value = self._own[key] = factory()
             return value
 
     def __repr__(self) -> str:

@@ -19,8 +19,9 @@ from typing import Any
 import networkx as nx
 import numpy as np
 
-from .errors import BudgetExhausted, ImpossibleEvidence
-from .exact import evidence_probability, transition_kernel
+from .derived import DerivedCache
+from .errors import BudgetExhausted
+from .exact import evidence_probability, impossible_evidence, transition_kernel
 from .model import DynamicDecisionNetwork
 from .rng import RngLike, as_generator
 from .stats import SamplingStats
@@ -32,9 +33,11 @@ __all__ = [
     "empirical_belief",
     "DEFAULT_MAX_QUERIES",
     "structurally_impossible",
+    "check_stop_rule",
 ]
 
 DEFAULT_MAX_QUERIES = 10**7
+_CACHE = DerivedCache("sampling")
 _MAX_BATCH = 1 << 18
 
 
@@ -83,7 +86,7 @@ class _Plan:
 
 
 def _plan(ddn: DynamicDecisionNetwork, a: int, names: tuple[str, ...]) -> _Plan:
-    return ddn.memo(("sampling.plan", a, names), lambda: _Plan(ddn, a, names))
+    return _CACHE.get(ddn, ("sampling.plan", a, names), lambda: _Plan(ddn, a, names))
 
 
 def _cdf(b: np.ndarray) -> np.ndarray:
@@ -121,6 +124,18 @@ def _query_names(ddn: DynamicDecisionNetwork) -> tuple[str, ...]:
     return tuple(x for x in ddn.topological_order if x in keep and x not in ddn.states and x not in ddn.actions)
 
 
+def check_stop_rule(accepted: Any, budget: Any) -> int:
+    """The one check of the two stop rules: exactly one of ``accepted`` (samples to accept) and
+    ``budget`` (queries to spend), a non-negative int. Returns it."""
+    if (accepted is None) == (budget is None):
+        raise ValueError("give exactly one of accepted= (samples to accept) or budget= (queries to spend)")
+    target = accepted if accepted is not None else budget
+    what = "accepted" if accepted is not None else "budget"
+    if isinstance(target, bool) or not isinstance(target, (int, np.integer, float)) or int(target) != target or target < 0:
+        raise ValueError(f"{what} must be a non-negative int, got {target!r}")
+    return int(target)
+
+
 def structurally_impossible(ddn: DynamicDecisionNetwork, a: int, wanted: dict[str, int]) -> bool:
     """True if some observation's wanted value has probability 0 in every CPT row."""
     for name, v in wanted.items():
@@ -153,12 +168,7 @@ def rejection_sample(
     Returns ``(samples, stats)`` with samples ``(n, len(ddn.next_states))`` in ``ddn.next_states``
     order.
     """
-    if (accepted is None) == (budget is None):
-        raise ValueError("give exactly one of accepted= (samples to accept) or budget= (queries to spend)")
-    target = accepted if accepted is not None else budget
-    what = "accepted" if accepted is not None else "budget"
-    if int(target) != target or target < 0:
-        raise ValueError(f"{what} must be a non-negative int, got {target!r}")
+    check_stop_rule(accepted, budget)
     if int(max_queries) != max_queries or max_queries < 1:
         raise ValueError(f"max_queries must be a positive int, got {max_queries!r}")
     if budget is not None and budget > max_queries:
@@ -174,10 +184,7 @@ def rejection_sample(
     if transition_kernel(ddn, a) is not None:
         p_exact = evidence_probability(ddn, b, a, o)
     if p_exact == 0.0 or structurally_impossible(ddn, a, wanted):
-        raise ImpossibleEvidence(
-            f"observation {ddn.observation_labels[o]!r} has probability 0 after action "
-            f"{ddn.action_labels[a]!r} from this belief; rejection sampling would never accept"
-        )
+        raise impossible_evidence(ddn, a, o)
     plan = _plan(ddn, a, _query_names(ddn))
     ocols = [plan.col[n] for n in ddn.observations]
     ovals = np.array([wanted[n] for n in ddn.observations])

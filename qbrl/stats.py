@@ -11,14 +11,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 
-__all__ = ["SamplingStats"]
+import numpy as np
 
-
-def _merge_hist(a: tuple[tuple[int, int], ...], b: tuple[tuple[int, int], ...]):
-    out: dict[int, int] = dict(a)
-    for k, c in b:
-        out[k] = out.get(k, 0) + c
-    return tuple(sorted(out.items()))
+__all__ = ["SamplingStats", "tree_factors"]
 
 
 @dataclass(frozen=True)
@@ -35,6 +30,8 @@ class SamplingStats:
     circuits: circuits (PUBs) executed (quantum only).
     wall_s: wall-clock seconds spent.
     k_histogram: sorted ``(k, shots)`` pairs; see :attr:`k_counts` for a dict.
+    simulation_s: seconds the backend itself reported simulating (Aer's result metadata), a
+        part of ``wall_s``; 0 where nothing was simulated or the backend does not say.
     backend: which engine produced the samples ("classical", "aer", "ideal", ...);
         merged records join distinct names with "+".
     """
@@ -48,10 +45,11 @@ class SamplingStats:
     wall_s: float = 0.0
     k_histogram: tuple[tuple[int, int], ...] = field(default=())
     backend: str = ""
+    simulation_s: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            if f.name in ("k_histogram", "backend", "wall_s"):
+            if f.name in ("k_histogram", "backend", "wall_s", "simulation_s"):
                 continue
             v = getattr(self, f.name)
             if int(v) != v or v < 0:
@@ -98,21 +96,31 @@ class SamplingStats:
         """Queries spent per accepted sample (inf if nothing was accepted)."""
         return self.queries / self.accepted if self.accepted else float("inf")
 
+    @classmethod
+    def total(cls, parts) -> SamplingStats:
+        """Σ of many records in one pass (what ``sum(parts)`` gives, without the chain of ``+``)."""
+        parts = list(parts)
+        if not parts:
+            return cls()
+        if len(parts) == 1:
+            return parts[0]
+        hist: dict[int, int] = {}
+        for p in parts:
+            for k, c in p.k_histogram:
+                hist[k] = hist.get(k, 0) + c
+        names = sorted({n for p in parts for n in p.backend.split("+") if n})
+        return cls(
+            queries=sum(p.queries for p in parts), accepted=sum(p.accepted for p in parts),
+            shots=sum(p.shots for p in parts), grover_iterations=sum(p.grover_iterations for p in parts),
+            sampler_jobs=sum(p.sampler_jobs for p in parts), circuits=sum(p.circuits for p in parts),
+            wall_s=sum(p.wall_s for p in parts), k_histogram=tuple(sorted(hist.items())), backend="+".join(names),
+            simulation_s=sum(p.simulation_s for p in parts),
+        )
+
     def __add__(self, other: SamplingStats) -> SamplingStats:
         if not isinstance(other, SamplingStats):
             return NotImplemented
-        names = sorted({n for s in (self, other) for n in s.backend.split("+") if n})
-        return SamplingStats(
-            queries=self.queries + other.queries,
-            accepted=self.accepted + other.accepted,
-            shots=self.shots + other.shots,
-            grover_iterations=self.grover_iterations + other.grover_iterations,
-            sampler_jobs=self.sampler_jobs + other.sampler_jobs,
-            circuits=self.circuits + other.circuits,
-            wall_s=self.wall_s + other.wall_s,
-            k_histogram=_merge_hist(self.k_histogram, other.k_histogram),
-            backend="+".join(names),
-        )
+        return SamplingStats.total([self, other])
 
     def __radd__(self, other):  # so sum(list_of_stats) works
         if other == 0:
@@ -131,4 +139,14 @@ class SamplingStats:
             "wall_s": self.wall_s,
             "k_histogram": {str(k): c for k, c in self.k_histogram},
             "backend": self.backend,
+            "simulation_s": self.simulation_s,
         }
+
+
+def tree_factors(p) -> tuple[float, float]:
+    """``(c_l, q_l)`` = (Σ 1/p, Σ 1/sqrt(p)) over the positive entries of ``p`` (paper §4): the
+    classical and quantum rejection-sampling cost factors of a tree. The one place they are
+    computed (:mod:`qbrl.theory` and the planner's records use it)."""
+    p = np.asarray(p, dtype=float).reshape(-1)
+    p = p[p > 0]
+    return float(np.sum(1.0 / p)), float(np.sum(1.0 / np.sqrt(p)))

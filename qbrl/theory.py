@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .stats import tree_factors
+
 __all__ = [
     "c_l",
     "q_l",
@@ -53,12 +55,12 @@ def _probabilities(probs: Iterable[float]) -> np.ndarray:
 
 def c_l(probs: Iterable[float]) -> float:
     """c_l = Σ 1/p: the classical rejection-sampling cost factor of a tree (paper §4)."""
-    return float(np.sum(1.0 / _probabilities(probs)))
+    return tree_factors(_probabilities(probs))[0]
 
 
 def q_l(probs: Iterable[float]) -> float:
     """q_l = Σ 1/sqrt(p): the quantum rejection-sampling cost factor of a tree (paper §4)."""
-    return float(np.sum(1.0 / np.sqrt(_probabilities(probs))))
+    return tree_factors(_probabilities(probs))[1]
 
 
 def cost_ratio(probs: Iterable[float]) -> float:

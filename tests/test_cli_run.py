@@ -47,7 +47,6 @@ def test_run_table(capsys):
 
 
 def test_run_quantum_ideal(capsys):
-    pytest.importorskip("qbrl.quantum")
     doc = run_json(capsys, ["run", "tiger", "--agent", "quantum", "--backend", "ideal", "--steps", "2",
                             "--samples", "2"])
     assert doc["agents"][0]["planner"]["backend"] == "ideal"
@@ -60,7 +59,6 @@ def test_run_quantum_ideal(capsys):
     ("emulated", ["classical", "emulated"]),
 ])
 def test_compare_protocols(capsys, protocol, names):
-    pytest.importorskip("qbrl.quantum")
     doc = run_json(capsys, ["compare", "tiger", "--agents", "classical,quantum", "--protocol", protocol,
                             "--backend", "ideal", "--runs", "2", "--steps", "3", "--samples", "3"])
     assert [a["name"] for a in doc["agents"]] == names

@@ -3,7 +3,7 @@
 ``tests/data/golden_plans.json`` was written by ``tests/golden_plans.py`` with the code as it was
 before (commit cf7188a). Compared: the action, Q values, c_l/q_l, P̂(o | b, a), every update's
 log, every estimator's queries, shots, accepted samples, Grover iterations and k histogram, and
-one real belief update. Not compared: wall times, and the sampler-job and PUB counts, which count
+one real belief update. Not compared: wall and simulation times, and the sampler-job and PUB counts, which count
 how shots were grouped into jobs (leaner rounds change them on purpose, not what is sampled).
 """
 
@@ -12,10 +12,9 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from golden_plans import CASES, DATA, record
 
-STRUCTURE = ("sampler_jobs", "circuits")
+STRUCTURE = ("sampler_jobs", "circuits", "simulation_s")  # job grouping; a timing
 GOLDEN = json.loads(DATA.read_text())
 
 

@@ -262,7 +262,6 @@ def _separated_beliefs(ddn, exact, count):
 
 def test_large_counts_agree_with_exact_quantum_ideal():
     """The quantum planner on the ideal backend, l = 2000: same margin argument as above."""
-    pytest.importorskip("qbrl.quantum")
     ddn = qbrl.load("tiger")
     exact = LookaheadPlanner(ddn, 2)
     sampled = LookaheadPlanner(ddn, 2, reward="direct", observation="direct", belief="quantum",

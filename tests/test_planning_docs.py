@@ -5,13 +5,10 @@ from __future__ import annotations
 import doctest
 from pathlib import Path
 
-import pytest
-
 DOC = Path(__file__).resolve().parents[1] / "docs" / "planning.md"
 
 
 def test_planning_page_examples():
-    pytest.importorskip("qbrl.quantum")
     result = doctest.testfile(str(DOC), module_relative=False, optionflags=doctest.ELLIPSIS)
     assert result.attempted >= 10
     assert result.failed == 0

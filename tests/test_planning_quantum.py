@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 import qbrl
+import qbrl.quantum as quantum
 from qbrl.planning import LookaheadPlanner
-
-quantum = pytest.importorskip("qbrl.quantum")
+from qbrl.quantum.backends import IdealExecutor
+from qbrl.quantum.schedules import Optimal
 
 
 @pytest.fixture
@@ -35,7 +36,9 @@ def test_one_sampler_call_per_depth_with_the_planners_estimates(calls):
     for d, (queries, kw, _) in enumerate(calls):
         log = rec.updates.at_depth(d)
         assert len(queries) == len(log)
-        assert kw["schedule"] == "optimal" and kw["backend"] == "ideal"
+        # names were resolved once, when the planner was built: typed objects reach the sampler
+        assert isinstance(kw["schedule"], Optimal) and isinstance(kw["backend"], IdealExecutor)
+        assert kw["backend"] is p.estimator.executor
         np.testing.assert_allclose([q.p_estimate for q in queries], log.p_estimate)
         assert [q.action for q in queries] == log.action.tolist()
         assert [q.observation for q in queries] == log.observation.tolist()

@@ -31,7 +31,6 @@ def test_track(problem, capsys):
 
 
 def test_inspect(capsys):
-    pytest.importorskip("qbrl.commands.inspect", reason="qbrl inspect (issue 3) is not there yet")
     assert main(["inspect", str(_tiger95()), "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["problem"] == "tiger.95" and rep["action"] == "listen"
@@ -39,7 +38,6 @@ def test_inspect(capsys):
 
 
 def test_run(capsys):
-    pytest.importorskip("qbrl.commands.run", reason="qbrl run (issue 5) is not there yet")
     assert main(["run", str(_tiger95()), "--agent", "exact", "--steps", "3", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["problem"] == "tiger.95" and out["steps"] == 3

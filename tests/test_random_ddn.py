@@ -144,7 +144,6 @@ def test_exact_inference_runs_on_random_networks():
 def test_compiled_b_statevector_equals_exact_joint(seed, n, k, m, values):
     """Reuses the compiler's test helper; ternary networks stay at <= 2 state variables (the
     statevector simulation of their untranspiled UCRY cascades is slow, not wrong)."""
-    pytest.importorskip("qbrl.compile", reason="the circuit compiler (issue 3) is not there yet")
     from circuit_helpers import assert_b_matches_exact, random_belief
 
     d = random_ddn(min(n, 2) if values == 3 else n, k, m, seed, values=values)
@@ -153,8 +152,6 @@ def test_compiled_b_statevector_equals_exact_joint(seed, n, k, m, values):
 
 def test_scaling_benchmark_quick(tmp_path):
     """scripts/bench_scaling.py --quick --json: one object with the issue's row fields, in < 60 s."""
-    pytest.importorskip("qbrl.compile", reason="the circuit compiler (issue 3) is not there yet")
-    pytest.importorskip("qbrl.quantum", reason="the quantum sampler (issue 4) is not there yet")
     import json
     import subprocess
     import sys

@@ -14,6 +14,7 @@ Layout(tiger: [0], tiger': [1], hear: [2])
 See ``docs/compile.md`` for the bit order, the angle formula and the resource numbers.
 """
 
+from .cache import DEFAULT_CACHE, CompileCache
 from .layout import Layout, width
 from .oracles import amplification_operator, evidence_oracle, zero_reflection
 from .resources import Resources, count, resources
@@ -32,6 +33,8 @@ from .template import (
 )
 
 __all__ = [
+    "CompileCache",
+    "DEFAULT_CACHE",
     "DEFAULT_BASIS",
     "MEAS",
     "BeliefUpdateTemplate",

@@ -19,11 +19,12 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
+import numpy as np
 from qiskit import QuantumCircuit
 
 from .targets import transpile_to
 
-__all__ = ["Resources", "count", "resources"]
+__all__ = ["Resources", "Profile", "count", "resources", "powers_depths"]
 
 _FIELDS = ("size", "cx", "depth", "two_qubit_depth", "qubits")
 
@@ -106,20 +107,135 @@ def _is_op(inst: Any) -> bool:
     return not getattr(inst.operation, "_directive", False)
 
 
+_NEG = -np.inf
+
+
+@dataclass(frozen=True, eq=False)
+class Profile:
+    """Exact, composable cost profile of a circuit over its wires (qubits, then clbits).
+
+    ``counts`` are the additive fields (``ops``, ``size``, ``cx``); ``touched`` the qubits used;
+    ``depth`` and ``two_qubit_depth`` are max-plus matrices ``D[i, j]`` = the largest number of
+    (counted) operations on a path from wire ``i``'s input to wire ``j``'s output (``-inf``: no
+    path; ``0`` on the diagonal of an idle wire). Qiskit's ``QuantumCircuit.depth`` is the
+    max-plus recursion "every operation sets its wires to max(their levels) + weight", which is
+    linear in the max-plus semiring; so the profile of ``a`` then ``b`` is the max-plus product
+    of theirs, and the depth of a circuit is the largest entry of its matrix. This lets the
+    planner know the exact depth of ``B·G^k`` for every ``k`` from the pieces' profiles alone.
+    """
+
+    ops: Mapping[str, int]
+    cx: int
+    touched: frozenset
+    depth: np.ndarray
+    two_qubit_depth: np.ndarray
+
+    @property
+    def wires(self) -> int:
+        return int(self.depth.shape[0])
+
+    @classmethod
+    def of(cls, circuit: QuantumCircuit) -> Profile:
+        """Profile of ``circuit`` as it is (no transpilation)."""
+        nq = circuit.num_qubits
+        w = nq + circuit.num_clbits
+        d = np.full((w, w), _NEG)
+        np.fill_diagonal(d, 0.0)
+        d2 = d.copy()
+        pend = [0] * w  # counted 1-wire operations not yet folded into d (runs of 1q gates)
+        ops: dict[str, int] = {}
+        touched: set[int] = set()
+        cx = 0
+        qidx = {q: i for i, q in enumerate(circuit.qubits)}
+        cidx = {c: nq + i for i, c in enumerate(circuit.clbits)}
+        for inst in circuit.data:
+            wires = [qidx[q] for q in inst.qubits] + [cidx[c] for c in inst.clbits]
+            counted = _is_op(inst)
+            if counted:
+                name = inst.operation.name
+                ops[name] = ops.get(name, 0) + 1
+                touched.update(qidx[q] for q in inst.qubits)
+            if len(wires) == 1:
+                pend[wires[0]] += int(counted)
+                continue
+            two = counted and len(inst.qubits) == 2
+            cx += int(two)
+            for j in wires:
+                if pend[j]:
+                    d[:, j] += pend[j]
+                    pend[j] = 0
+            col = d[:, wires].max(axis=1) + (1.0 if counted else 0.0)
+            col2 = d2[:, wires].max(axis=1) + (1.0 if two else 0.0)
+            for j in wires:
+                d[:, j] = col
+                d2[:, j] = col2
+        for j in range(w):
+            if pend[j]:
+                d[:, j] += pend[j]
+        return cls(MappingProxyType(dict(sorted(ops.items()))), cx, frozenset(touched), d, d2)
+
+    def padded(self, wires: int) -> Profile:
+        """The same circuit on ``wires`` wires (the extra ones idle), e.g. before measurement."""
+        if wires < self.wires:
+            raise ValueError(f"cannot pad a profile of {self.wires} wires to {wires}")
+        if wires == self.wires:
+            return self
+
+        def pad(m):
+            out = np.full((wires, wires), _NEG)
+            np.fill_diagonal(out, 0.0)
+            out[: self.wires, : self.wires] = m
+            return out
+
+        return Profile(self.ops, self.cx, self.touched, pad(self.depth), pad(self.two_qubit_depth))
+
+    def then(self, other: Profile) -> Profile:
+        """Profile of this circuit followed by ``other`` on the same wires."""
+        if other.wires != self.wires:
+            raise ValueError(f"profiles over {self.wires} and {other.wires} wires do not compose")
+        ops = dict(self.ops)
+        for k, v in other.ops.items():
+            ops[k] = ops.get(k, 0) + v
+        return Profile(MappingProxyType(dict(sorted(ops.items()))), self.cx + other.cx,
+                       self.touched | other.touched, _maxplus(self.depth, other.depth),
+                       _maxplus(self.two_qubit_depth, other.two_qubit_depth))
+
+    def resources(self) -> Resources:
+        """The :class:`Resources` of the circuit this profile describes."""
+        return Resources(self.ops, sum(self.ops.values()), self.cx, _top(self.depth),
+                         _top(self.two_qubit_depth), len(self.touched))
+
+
+def _maxplus(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Max-plus matrix product ``C[i, j] = max_k a[i, k] + b[k, j]``."""
+    return np.max(a[:, :, None] + b[None, :, :], axis=1)
+
+
+def _top(m: np.ndarray) -> int:
+    return max(0, int(np.max(m)))
+
+
+def powers_depths(start: Profile, step: Profile, end: Profile, k_max: int) -> list[tuple[int, int]]:
+    """``(depth, two_qubit_depth)`` of ``start · step^k · end`` for ``k = 0 .. k_max`` (exact).
+
+    Row vectors ``u_k = 0 ⊗ D_start ⊗ D_step^k`` are advanced one max-plus vector-matrix
+    product per ``k``: O(k_max · wires²), no circuit is built.
+    """
+    out = []
+    u, u2 = start.depth.max(axis=0), start.two_qubit_depth.max(axis=0)
+    for k in range(k_max + 1):
+        if k:
+            u = np.max(u[:, None] + step.depth, axis=0)
+            u2 = np.max(u2[:, None] + step.two_qubit_depth, axis=0)
+        e = np.max(u[:, None] + end.depth, axis=0)
+        e2 = np.max(u2[:, None] + end.two_qubit_depth, axis=0)
+        out.append((max(0, int(e.max())), max(0, int(e2.max()))))
+    return out
+
+
 def count(circuit: QuantumCircuit) -> Resources:
-    """Count ``circuit`` as it is (no transpilation)."""
-    ops: dict[str, int] = {}
-    touched: set[int] = set()
-    cx = 0
-    for inst in circuit.data:
-        if not _is_op(inst):
-            continue
-        ops[inst.operation.name] = ops.get(inst.operation.name, 0) + 1
-        if len(inst.qubits) == 2:
-            cx += 1
-        touched.update(circuit.find_bit(q).index for q in inst.qubits)
-    two_q = circuit.depth(lambda inst: _is_op(inst) and len(inst.qubits) == 2)
-    return Resources(ops, sum(ops.values()), cx, circuit.depth(_is_op), two_q, len(touched))
+    """Count ``circuit`` as it is (no transpilation); depth as ``QuantumCircuit.depth`` counts it."""
+    return Profile.of(circuit).resources()
 
 
 def resources(circuit: QuantumCircuit, *, target: Any = None, opt: int = 1) -> Resources:

@@ -42,6 +42,9 @@ __all__ = [
     "belief_states",
     "state_preparation",
     "belief_parameter_values",
+    "belief_codes",
+    "belief_vectors",
+    "parameter_values",
     "belief_angles",
     "cpt_rotations",
     "n_belief_parameters",
@@ -143,17 +146,58 @@ def _append_fresh_multiplexor(qc: QuantumCircuit, alphas: Sequence[Any], control
             qc.cx(controls[flip.bit_length() - 1], target)
 
 
-def _belief_vector(ddn: DynamicDecisionNetwork, layout: Layout, belief: Any) -> np.ndarray:
-    """The belief marginal over the kept states as a vector over ``2**m`` belief basis states."""
-    b = ddn.validate_belief(belief)
+def belief_codes(ddn: DynamicDecisionNetwork, layout: Layout) -> tuple[tuple[int, ...], np.ndarray]:
+    """``(drop, codes)``: slice-t state axes the layout prunes, and for every joint index of the
+    kept states (C order) its basis code over the belief qubits (computed once per layout)."""
     kept = belief_states(ddn, layout)
     drop = tuple(i for i, s in enumerate(ddn.states) if s not in kept)
-    marg = b.sum(axis=drop) if drop else b
-    m = len(layout.qubits_of(kept))
-    vec = np.zeros(1 << m)
-    for idx in np.ndindex(*marg.shape):
-        vec[layout.encode(dict(zip(kept, idx)))] += marg[idx]
-    return vec
+    shape = tuple(ddn.card(s) for s in kept)
+    codes = np.zeros(int(np.prod(shape)) if shape else 1, dtype=np.int64)
+    if shape:
+        for s, idx in zip(kept, np.unravel_index(np.arange(codes.size), shape)):
+            q = layout.qubits(s)
+            codes += idx.astype(np.int64) << q[0]  # a variable's value in binary from its first qubit
+    return drop, codes
+
+
+def belief_vectors(ddn: DynamicDecisionNetwork, layout: Layout, beliefs: np.ndarray, *,
+                   codes: tuple[tuple[int, ...], np.ndarray] | None = None) -> np.ndarray:
+    """Beliefs ``(n, *state_shape)`` or ``(n, S)`` (validated) -> ``(n, 2**m)`` vectors over the
+    belief basis states (the marginal of the kept states, placed by code). Vectorised."""
+    drop, code = codes if codes is not None else belief_codes(ddn, layout)
+    b = np.asarray(beliefs, dtype=float).reshape((-1,) + ddn.state_shape)
+    if drop:
+        b = b.sum(axis=tuple(d + 1 for d in drop))
+    flat = b.reshape(b.shape[0], -1)
+    m = len(layout.qubits_of(belief_states(ddn, layout)))
+    out = np.zeros((flat.shape[0], 1 << m))
+    out[:, code] = flat  # codes are distinct: one basis state per joint value
+    return out
+
+
+def _belief_vector(ddn: DynamicDecisionNetwork, layout: Layout, belief: Any) -> np.ndarray:
+    """The belief marginal over the kept states as a vector over ``2**m`` belief basis states."""
+    return belief_vectors(ddn, layout, ddn.validate_belief(belief)[None])[0]
+
+
+def parameter_values(vectors: np.ndarray) -> np.ndarray:
+    """``(n, 2**m)`` probability vectors -> ``(n, 2**m - 1)`` values of the ``belief``
+    ParameterVector (Gray-code cascade angles), vectorised over the rows."""
+    vec = np.asarray(vectors, dtype=float)
+    n, size = vec.shape
+    m = size.bit_length() - 1
+    if m == 0:
+        return np.zeros((n, 0))
+    out = []
+    for j in range(m):
+        phi = _bit_angles(vec, np.ones(n, dtype=bool), j)[0].reshape(1 << j, n).T  # (n, 2**j)
+        if j == 0:
+            out.append(phi)
+            continue
+        top = (np.arange(1 << j) >> (j - 1)) & 1
+        theta = np.where(top == 1, np.pi - phi, phi)
+        out.append(theta @ _fresh_multiplexor_matrix(j).T)
+    return np.concatenate(out, axis=1)
 
 
 def belief_parameter_values(ddn: DynamicDecisionNetwork, layout: Layout, belief: Any) -> np.ndarray:
@@ -161,7 +205,7 @@ def belief_parameter_values(ddn: DynamicDecisionNetwork, layout: Layout, belief:
     vec = _belief_vector(ddn, layout, belief)
     if vec.size == 1:
         return np.zeros(0)
-    return np.concatenate([_fresh_angles(phi) for phi in belief_angles(vec)])
+    return parameter_values(vec[None])[0]
 
 
 # ---------------------------------------------------------------------- CPT rotations

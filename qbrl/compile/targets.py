@@ -15,7 +15,7 @@ from typing import Any
 from qiskit import QuantumCircuit, transpile
 from qiskit.circuit import Gate
 
-__all__ = ["DEFAULT_BASIS", "CompileTarget", "as_target", "generic_backend", "transpile_to", "SEED"]
+__all__ = ["DEFAULT_BASIS", "CompileTarget", "as_target", "generic_backend", "transpile_to", "inverse_in_basis", "SEED"]
 
 DEFAULT_BASIS: tuple[str, ...] = ("cx", "rz", "sx", "x")
 SEED = 0
@@ -107,3 +107,68 @@ def transpile_to(circuit: QuantumCircuit, target: Any = None, opt: int = 1) -> Q
     if circuit.num_qubits > t.backend.num_qubits:
         raise ValueError(f"circuit needs {circuit.num_qubits} qubits; backend {t.label!r} has {t.backend.num_qubits}")
     return transpile(circuit, backend=t.backend, optimization_level=opt, seed_transpiler=SEED)
+
+
+_SELF_INVERSE = frozenset({"cx", "cz", "ecr", "x", "y", "z", "h", "swap", "id", "measure_free", "ccx", "cy"})
+_NEGATE = frozenset({"rz", "rx", "ry", "p", "rzz", "rxx", "ryy", "crz", "crx", "cry", "cp"})
+
+
+def inverse_in_basis(circuit: QuantumCircuit, target: Any = None, opt: int = 1) -> QuantumCircuit:
+    """The inverse of ``circuit`` (already in ``target``'s gates), in the same gate set.
+
+    Gate by gate, in reverse: self-inverse gates stay, rotations negate, ``u(θ, φ, λ)`` becomes
+    ``u(-θ, -λ, -φ)``, and ``sx`` becomes ``sxdg`` or, where the basis lacks ``sxdg``, the exact
+    ``rz(π) sx rz(π)`` (global phase π/2), with adjacent ``rz`` on a qubit merged. So the inverse
+    of a transpiled ``B`` costs no transpilation and has the same two-qubit gates. Circuits with
+    other gates fall back to transpiling ``circuit.inverse()``.
+    """
+    import math
+
+    from qiskit.circuit.library import RZGate
+
+    t = as_target(target)
+    basis = set(t.basis)
+    names = {inst.operation.name for inst in circuit.data}
+    if names - _SELF_INVERSE - _NEGATE - {"u", "sx", "sxdg", "barrier"} or ("sx" in names and "sxdg" not in basis
+                                                                          and not {"rz", "sx"} <= basis):
+        return transpile_to(circuit.inverse(), t, opt)
+    out = QuantumCircuit(*circuit.qregs, *circuit.cregs, name=f"{circuit.name}_dg")
+    out.global_phase = -circuit.global_phase
+    pending_rz: dict[int, float] = {}  # qubit -> rz angle not yet emitted
+    qubits = out.qubits
+
+    def flush(q: int) -> None:
+        theta = pending_rz.pop(q, None)
+        if theta is None:
+            return
+        if isinstance(theta, float) and abs(theta / (2 * math.pi) - round(theta / (2 * math.pi))) < 1e-12:
+            # rz(2πn) = (-1)^n: a phase, no gate
+            out.global_phase -= theta / 2
+            return
+        out._append(RZGate(theta), (qubits[q],), ())
+
+    index = {q: i for i, q in enumerate(circuit.qubits)}
+    for inst in reversed(circuit.data):
+        op, qs = inst.operation, [index[q] for q in inst.qubits]
+        name = op.name
+        if name == "rz" and "rz" in basis:
+            angle = op.params[0]
+            angle = float(angle) if isinstance(angle, (int, float)) else angle  # Parameters stay symbolic
+            pending_rz[qs[0]] = pending_rz.get(qs[0], 0.0) - angle
+            continue
+        if name == "sx" and "sxdg" not in basis:  # sxdg = e^{iπ/2} rz(π) sx rz(π)
+            pending_rz[qs[0]] = pending_rz.get(qs[0], 0.0) + math.pi
+            flush(qs[0])
+            out._append(op, (qubits[qs[0]],), ())
+            pending_rz[qs[0]] = math.pi
+            out.global_phase += math.pi / 2
+            continue
+        for q in qs:
+            flush(q)
+        if name == "barrier":
+            out._append(op, tuple(qubits[q] for q in qs), ())
+        else:
+            out._append(op.inverse(), tuple(qubits[q] for q in qs), ())
+    for q in list(pending_rz):
+        flush(q)
+    return out

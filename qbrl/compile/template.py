@@ -7,16 +7,26 @@
   ``B`` over the pruned network and :meth:`~QueryTemplate.measured` (B plus measurement of the
   query qubits into ``"meas"``); no evidence, no amplification.
 
-Transpiled pieces are cached per (target, optimisation level); ``amplified(k)`` composes the
-transpiled ``B`` and ``k`` copies of the transpiled ``G`` (never re-synthesising ``G^k``) and is
-cached per ``(k, target, opt)``. For a target with connectivity (a ``BackendV2``), the pieces are
-translated to the backend's gate set once and only layout and routing run on the composition.
+What is shared (see :mod:`qbrl.compile.cache`): ``B`` depends on the action and the pruned layout
+only, so one :class:`NetworkPart` (``B`` transpiled once per target and level, ``B†`` derived
+from it gate by gate) serves every observation of an action; ``S_0`` and ``S_e`` do not depend on
+the action. A belief-update template adds ``S_e`` and the decoding. The transpiled ``G`` is the
+composition ``S_e · B† · S_0 · B`` of the transpiled pieces (global phase π, as Qiskit's
+``grover_operator``), never a fresh transpilation, and ``amplified(k)`` is ``B`` then ``k``
+copies of that ``G`` then the measurement. Resources come from the pieces' exact
+:class:`~qbrl.compile.resources.Profile` (counts add, depth by max-plus products), so counting
+``B·G^k`` for any ``k`` builds no circuit. For a target with connectivity (a ``BackendV2``), the
+pieces are translated to the backend's gate set once and only layout and routing run on the
+composition; such circuits are counted as built.
+
 Every compiled circuit keeps the belief Parameters: bind them with
-:meth:`~QueryTemplate.belief_parameter_values` (values in ``circuit.parameters`` order).
+:meth:`~QueryTemplate.belief_parameter_values` (values in ``circuit.parameters`` order), or many
+beliefs at once with :meth:`~QueryTemplate.parameter_table`.
 """
 
 from __future__ import annotations
 
+import math
 import re
 from typing import Any
 
@@ -25,15 +35,26 @@ from qiskit import ClassicalRegister, QuantumCircuit, QuantumRegister
 
 from ..exact import evidence_probability
 from ..model import DynamicDecisionNetwork
+from .cache import DEFAULT_CACHE, CompileCache
 from .layout import Layout
 from .oracles import amplification_operator, evidence_oracle, wants_ancilla, zero_reflection
-from .resources import Resources, count
-from .stateprep import belief_parameter_values, belief_states, network_layout, state_preparation
-from .targets import CompileTarget, as_target, check_opt, transpile_to
+from .resources import Profile, Resources, count, powers_depths
+from .stateprep import (
+    belief_codes,
+    belief_states,
+    belief_vectors,
+    network_layout,
+    parameter_values,
+    state_preparation,
+)
+from .targets import CompileTarget, as_target, check_opt, inverse_in_basis, transpile_to
 
 __all__ = [
+    "NetworkPart",
     "QueryTemplate",
     "BeliefUpdateTemplate",
+    "ObservationTemplate",
+    "RewardTemplate",
     "belief_update_template",
     "observation_template",
     "reward_template",
@@ -42,6 +63,7 @@ __all__ = [
 ]
 
 MEAS = "meas"  # name of the one classical register of every measured circuit
+MAX_GROVER_POWER = 1 << 16  # amplified(k) refuses larger k (a k this large never pays)
 
 
 def bitarray_ints(values: Any) -> np.ndarray:
@@ -58,28 +80,120 @@ def bitarray_ints(values: Any) -> np.ndarray:
     return np.asarray(values)
 
 
+def _check_k(k: Any) -> int:
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
+        raise ValueError(f"Grover power k must be a non-negative integer, got {k!r}")
+    if k > MAX_GROVER_POWER:
+        raise ValueError(f"Grover power k={k} exceeds the cap {MAX_GROVER_POWER} (qbrl.compile.template.MAX_GROVER_POWER)")
+    return int(k)
+
+
+class NetworkPart:
+    """``B`` for (network, action, layout): built once, transpiled once per (target, level).
+
+    Shared by every template of the action over the same layout (every observation of a belief
+    update). ``piece("B")`` is the transpiled ``B``; ``piece("B_dg")`` its inverse, derived gate
+    by gate (:func:`~qbrl.compile.targets.inverse_in_basis`); ``profile(name)`` their exact
+    cost profiles.
+    """
+
+    def __init__(self, ddn: DynamicDecisionNetwork, action: int, layout: Layout) -> None:
+        self.ddn, self.action, self.layout = ddn, int(action), layout
+        self.B = state_preparation(ddn, self.action, layout)
+        self.belief_states = belief_states(ddn, layout)
+        self._codes = belief_codes(ddn, layout)
+        self._pieces: dict[tuple, QuantumCircuit] = {}
+        self._profiles: dict[tuple, Profile] = {}
+
+    def piece(self, name: str, tgt: CompileTarget, opt: int) -> QuantumCircuit:
+        key = (name, tgt.key, opt)
+        if key not in self._pieces:
+            if name == "B":
+                self._pieces[key] = transpile_to(self.B, tgt, opt)
+            elif name == "B_dg":
+                self._pieces[key] = inverse_in_basis(self.piece("B", tgt, opt), tgt, opt)
+            else:  # pragma: no cover - internal
+                raise KeyError(name)
+        return self._pieces[key]
+
+    def profile(self, name: str, tgt: CompileTarget, opt: int) -> Profile:
+        key = (name, tgt.key, opt)
+        if key not in self._profiles:
+            self._profiles[key] = Profile.of(self.piece(name, tgt, opt))
+        return self._profiles[key]
+
+    def parameter_table(self, beliefs: np.ndarray) -> np.ndarray:
+        """``(n, len(B.parameters))`` Parameter values for ``n`` validated beliefs (vectorised)."""
+        vec = belief_vectors(self.ddn, self.layout, beliefs, codes=self._codes)
+        return parameter_values(vec)
+
+
+def _network_part(cache: CompileCache, ddn: DynamicDecisionNetwork, action: int, layout: Layout) -> NetworkPart:
+    key = ("part", action, layout.variables, layout.ancilla is not None)
+    return cache.get(ddn, key, lambda: NetworkPart(ddn, action, layout))
+
+
+def _layout(cache: CompileCache, ddn: DynamicDecisionNetwork, targets: tuple[str, ...], ancilla: bool | None) -> Layout:
+    def build():
+        anc = ancilla
+        if anc is None:
+            anc = wants_ancilla(network_layout(ddn, targets).num_qubits)
+        return network_layout(ddn, targets, ancilla=bool(anc))
+
+    return cache.get(ddn, ("layout", targets, ancilla), build)
+
+
+class _Pieces:
+    """Circuits transpiled once per (target, level) and their profiles, for S_e and S_0."""
+
+    def __init__(self, circuit: QuantumCircuit) -> None:
+        self.circuit = circuit
+        self._t: dict[tuple, QuantumCircuit] = {}
+        self._p: dict[tuple, Profile] = {}
+
+    def piece(self, tgt: CompileTarget, opt: int) -> QuantumCircuit:
+        key = (tgt.key, opt)
+        if key not in self._t:
+            self._t[key] = transpile_to(self.circuit, tgt, opt)
+        return self._t[key]
+
+    def profile(self, tgt: CompileTarget, opt: int) -> Profile:
+        key = (tgt.key, opt)
+        if key not in self._p:
+            self._p[key] = Profile.of(self.piece(tgt, opt))
+        return self._p[key]
+
+
 class QueryTemplate:
     """B for ``query`` given (belief, action), on the pruned network; the belief is Parameters."""
 
     kind = "query"
 
     def __init__(self, ddn: DynamicDecisionNetwork, action: Any, query: tuple[str, ...], *,
-                 targets: tuple[str, ...] | None = None, ancilla: bool = False) -> None:
+                 targets: tuple[str, ...] | None = None, ancilla: bool | None = False,
+                 cache: CompileCache | None = None) -> None:
         self.ddn = ddn
         self.action = ddn.action_index(action)
         self.query = tuple(query)
-        self.layout: Layout = network_layout(ddn, targets or self.query, ancilla=ancilla)
-        self.belief_states = belief_states(ddn, self.layout)
-        self.B = state_preparation(ddn, self.action, self.layout)
+        self.cache = DEFAULT_CACHE if cache is None else cache
+        self.layout: Layout = _layout(self.cache, ddn, tuple(targets or self.query), ancilla)
+        self.part = _network_part(self.cache, ddn, self.action, self.layout)
+        self.belief_states = self.part.belief_states
+        self.B = self.part.B
         self.measured_variables: tuple[str, ...] = self.query
-        self._pieces: dict[tuple, QuantumCircuit] = {}
         self._circuits: dict[tuple, QuantumCircuit] = {}
+        self._profiles: dict[tuple, Any] = {}
         self._backends: dict[tuple, Any] = {}  # keeps backends alive: cache keys use their id()
 
     # ------------------------------------------------------------------ belief binding
     def belief_parameter_values(self, belief: Any) -> np.ndarray:
         """Values for ``B.parameters`` (in that order) that prepare ``belief``."""
-        return belief_parameter_values(self.ddn, self.layout, belief)
+        return self.part.parameter_table(self.ddn.validate_belief(belief)[None])[0]
+
+    def parameter_table(self, beliefs: np.ndarray) -> np.ndarray:
+        """``(n, len(B.parameters))`` values for ``n`` beliefs ``(n, *state_shape)`` or ``(n, S)``,
+        already valid (vectorised: one call binds every belief of a PUB)."""
+        return self.part.parameter_table(beliefs)
 
     def bind(self, circuit: QuantumCircuit, belief: Any) -> QuantumCircuit:
         """``circuit`` (any of this template's) with ``belief`` bound into its Parameters."""
@@ -94,26 +208,42 @@ class QueryTemplate:
         """``component`` transpiled for ``target`` at level ``opt`` (cached)."""
         return self._piece(component, as_target(target), check_opt(opt))
 
-    def _piece(self, component: str, tgt: CompileTarget, opt: int) -> QuantumCircuit:
-        key = (component, tgt.key, opt)
+    def _remember(self, tgt: CompileTarget) -> None:
         if tgt.routed:
             self._backends[tgt.key] = tgt.backend
-        if key not in self._pieces:
-            comps = self.components()
-            if component not in comps:
-                raise ValueError(f"unknown component {component!r}; this template has {sorted(comps)}")
-            self._pieces[key] = transpile_to(comps[component], tgt, opt)
-        return self._pieces[key]
 
-    def _measure(self, body: QuantumCircuit, tgt: CompileTarget, opt: int) -> QuantumCircuit:
-        """``body`` followed by measurement of :attr:`measured_variables` into register "meas"."""
+    def _piece(self, component: str, tgt: CompileTarget, opt: int) -> QuantumCircuit:
+        self._remember(tgt)
+        if component not in self.components():
+            raise ValueError(f"unknown component {component!r}; this template has {sorted(self.components())}")
+        return self.part.piece("B", tgt, opt)
+
+    def _piece_profile(self, component: str, tgt: CompileTarget, opt: int) -> Profile:
+        if component not in self.components():
+            raise ValueError(f"unknown component {component!r}; this template has {sorted(self.components())}")
+        return self.part.profile("B", tgt, opt)
+
+    def _measure_circuit(self) -> QuantumCircuit:
         qubits = self.layout.qubits_of(self.measured_variables)
-        qc = QuantumCircuit(QuantumRegister(self.layout.num_qubits, "q"), ClassicalRegister(len(qubits), MEAS),
-                            name=body.name)
-        qc.compose(body, qubits=range(self.layout.num_qubits), inplace=True)
+        qc = QuantumCircuit(QuantumRegister(self.layout.num_qubits, "q"), ClassicalRegister(len(qubits), MEAS))
+        qc.measure(list(qubits), list(range(len(qubits))))
+        return qc
+
+    def _measure_profile(self) -> Profile:
+        if "measure" not in self._profiles:
+            self._profiles["measure"] = Profile.of(self._measure_circuit())
+        return self._profiles["measure"]
+
+    def _measure(self, bodies: list[QuantumCircuit], tgt: CompileTarget, opt: int, name: str) -> QuantumCircuit:
+        """``bodies`` in order, then measurement of :attr:`measured_variables` into "meas"."""
+        qubits = self.layout.qubits_of(self.measured_variables)
+        n = self.layout.num_qubits
+        qc = QuantumCircuit(QuantumRegister(n, "q"), ClassicalRegister(len(qubits), MEAS), name=name)
+        for body in bodies:
+            qc.compose(body, qubits=range(n), inplace=True, copy=False)
         qc.measure(list(qubits), list(range(len(qubits))))
         if tgt.routed:
-            self._backends[tgt.key] = tgt.backend
+            self._remember(tgt)
             qc = transpile_to(qc, tgt, opt)
         self._check_parameters(qc)
         return qc
@@ -129,8 +259,8 @@ class QueryTemplate:
         tgt, opt = as_target(target), check_opt(opt)
         key = ("measured", tgt.key, opt)
         if key not in self._circuits:
-            piece = self._piece("B", tgt.basis_only() if tgt.routed else tgt, opt)
-            self._circuits[key] = self._measure(piece, tgt, opt)
+            base = tgt.basis_only() if tgt.routed else tgt
+            self._circuits[key] = self._measure([self.part.piece("B", base, opt)], tgt, opt, "B")
         return self._circuits[key]
 
     def decode(self, values: Any) -> np.ndarray:
@@ -143,9 +273,14 @@ class QueryTemplate:
 
     def resources(self, component: str, *, k: int | None = None, target: Any = None, opt: int = 1) -> Resources:
         """:class:`Resources` of a component (transpiled alone) or of ``"measured"``."""
+        tgt, opt = as_target(target), check_opt(opt)
         if component == "measured":
-            return count(self.measured(target=target, opt=opt))
-        return count(self.transpiled(component, target=target, opt=opt))
+            if tgt.routed:
+                return count(self.measured(target=tgt, opt=opt))
+            body = self.part.profile("B", tgt, opt)
+            m = self._measure_profile()
+            return body.padded(m.wires).then(m).resources()
+        return self._piece_profile(component, tgt, opt).resources()
 
     def __repr__(self) -> str:
         return (f"{type(self).__name__}({self.ddn.name!r}, action={self.ddn.action_labels[self.action]!r}, "
@@ -176,18 +311,33 @@ class BeliefUpdateTemplate(QueryTemplate):
     kind = "belief_update"
 
     def __init__(self, ddn: DynamicDecisionNetwork, action: Any, observation: Any, *,
-                 ancilla: bool | None = None) -> None:
+                 ancilla: bool | None = None, cache: CompileCache | None = None) -> None:
         targets = ddn.next_states + ddn.observations
-        if ancilla is None:
-            n = network_layout(ddn, targets).num_qubits
-            ancilla = wants_ancilla(n)
-        super().__init__(ddn, action, ddn.next_states, targets=targets, ancilla=bool(ancilla))
+        super().__init__(ddn, action, ddn.next_states, targets=targets, ancilla=ancilla, cache=cache)
         self.observation = ddn.observation_index(observation)
         self.evidence: dict[str, int] = ddn.observation_values(self.observation)
         self.measured_variables = self.query + ddn.observations
-        self.S_e = evidence_oracle(self.layout, self.evidence)
-        self.S_0 = zero_reflection(self.layout)
-        self.G = amplification_operator(self.B, self.S_e, self.S_0)
+        lay = self.layout
+        self._s0 = self.cache.get(ddn, ("S_0", lay.variables, lay.ancilla is not None),
+                                  lambda: _Pieces(zero_reflection(lay)))
+        self._se = self.cache.get(ddn, ("S_e", lay.variables, lay.ancilla is not None, self.observation),
+                                  lambda: _Pieces(evidence_oracle(lay, self.evidence)))
+        self._depths: dict[tuple, list[tuple[int, int]]] = {}
+
+    @property
+    def S_e(self) -> QuantumCircuit:
+        return self._se.circuit
+
+    @property
+    def S_0(self) -> QuantumCircuit:
+        return self._s0.circuit
+
+    @property
+    def G(self) -> QuantumCircuit:
+        """The logical ``G = B S_0 B† S_e`` (Qiskit's ``grover_operator``; built on first use)."""
+        if "G" not in self._circuits:
+            self._circuits["G"] = amplification_operator(self.B, self.S_e, self.S_0)
+        return self._circuits["G"]
 
     @property
     def evidence_qubits(self) -> tuple[int, ...]:
@@ -202,6 +352,56 @@ class BeliefUpdateTemplate(QueryTemplate):
     def components(self) -> dict[str, QuantumCircuit]:
         return {"B": self.B, "S_e": self.S_e, "S_0": self.S_0, "G": self.G}
 
+    _NAMES = ("B", "S_e", "S_0", "G")
+
+    def _piece(self, component: str, tgt: CompileTarget, opt: int) -> QuantumCircuit:
+        self._remember(tgt)
+        if component == "B":
+            return self.part.piece("B", tgt, opt)
+        if component == "S_e":
+            return self._se.piece(tgt, opt)
+        if component == "S_0":
+            return self._s0.piece(tgt, opt)
+        if component == "G":
+            key = ("G", tgt.key, opt)
+            if key not in self._circuits:
+                self._circuits[key] = self._compose_g(tgt, opt)
+            return self._circuits[key]
+        raise ValueError(f"unknown component {component!r}; this template has {sorted(self._NAMES)}")
+
+    def _compose_g(self, tgt: CompileTarget, opt: int) -> QuantumCircuit:
+        """``G`` from transpiled pieces: S_e, then B†, S_0, B; global phase π (grover_operator's)."""
+        n = self.layout.num_qubits
+        g = QuantumCircuit(n, name="G")
+        base = tgt.basis_only() if tgt.routed else tgt
+        for piece in (self._se.piece(base, opt), self.part.piece("B_dg", base, opt),
+                      self._s0.piece(base, opt), self.part.piece("B", base, opt)):
+            g.compose(piece, qubits=range(n), inplace=True, copy=False)
+        g.global_phase += math.pi
+        if tgt.routed:  # pieces of a device target are basis-only; G alone is routed as a whole
+            g = transpile_to(g, tgt, opt)
+        return g
+
+    def _piece_profile(self, component: str, tgt: CompileTarget, opt: int) -> Profile:
+        if tgt.routed:
+            key = ("profile", component, tgt.key, opt)
+            if key not in self._profiles:
+                self._profiles[key] = Profile.of(self._piece(component, tgt, opt))
+            return self._profiles[key]
+        if component == "B":
+            return self.part.profile("B", tgt, opt)
+        if component == "S_e":
+            return self._se.profile(tgt, opt)
+        if component == "S_0":
+            return self._s0.profile(tgt, opt)
+        if component == "G":
+            key = ("profile", "G", tgt.key, opt)
+            if key not in self._profiles:
+                self._profiles[key] = (self._se.profile(tgt, opt).then(self.part.profile("B_dg", tgt, opt))
+                                       .then(self._s0.profile(tgt, opt)).then(self.part.profile("B", tgt, opt)))
+            return self._profiles[key]
+        raise ValueError(f"unknown component {component!r}; this template has {sorted(self._NAMES)}")
+
     def p_evidence(self, belief: Any) -> float:
         """Exact P(e) = P(o | b, a) (:func:`qbrl.exact.evidence_probability`); sin²θ of the law."""
         return evidence_probability(self.ddn, belief, self.action, self.observation)
@@ -212,19 +412,13 @@ class BeliefUpdateTemplate(QueryTemplate):
         Composed from the transpiled ``B`` and ``G`` (cached per target and level); the result is
         cached per ``(k, target, opt)``. Belief Parameters are left free.
         """
-        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
-            raise ValueError(f"Grover power k must be a non-negative integer, got {k!r}")
-        k = int(k)
+        k = _check_k(k)
         tgt, opt = as_target(target), check_opt(opt)
         key = ("amplified", k, tgt.key, opt)
         if key not in self._circuits:
             base = tgt.basis_only() if tgt.routed else tgt
             b, g = self._piece("B", base, opt), self._piece("G", base, opt)
-            body = QuantumCircuit(self.layout.num_qubits, name=f"BG^{k}")
-            body.compose(b, inplace=True)
-            for _ in range(k):
-                body.compose(g, inplace=True)
-            self._circuits[key] = self._measure(body, tgt, opt)
+            self._circuits[key] = self._measure([b] + [g] * k, tgt, opt, f"BG^{k}")
         return self._circuits[key]
 
     def decode(self, values: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -240,6 +434,35 @@ class BeliefUpdateTemplate(QueryTemplate):
         accept = np.all(codes[:, nq:] == wanted, axis=1)
         return accept, np.ascontiguousarray(codes[:, :nq])
 
+    def amplified_resources(self, k: int, *, target: Any = None, opt: int = 1) -> Resources:
+        """:class:`Resources` of the measured ``B·G^k`` (what one shot runs), composed from the
+        pieces' profiles without building the circuit (for a routed target: counted as built)."""
+        k = _check_k(k)
+        tgt, opt = as_target(target), check_opt(opt)
+        if tgt.routed:
+            return count(self.amplified(k, target=tgt, opt=opt))
+        key = ("amplified", k, tgt.key, opt)
+        if key in self._profiles:
+            return self._profiles[key]
+        m = self._measure_profile()
+        b = self.part.profile("B", tgt, opt).padded(m.wires)
+        g = self._piece_profile("G", tgt, opt).padded(m.wires)
+        dkey = (tgt.key, opt)
+        depths = self._depths.setdefault(dkey, [])
+        if len(depths) <= k:
+            top = max(k, 2 * len(depths))
+            depths[:] = powers_depths(b, g, m, top)
+        ops = dict(b.ops)
+        for name, v in g.ops.items():
+            ops[name] = ops.get(name, 0) + k * v
+        for name, v in m.ops.items():
+            ops[name] = ops.get(name, 0) + v
+        touched = b.touched | m.touched | (g.touched if k else frozenset())
+        depth, depth2 = depths[k]
+        r = Resources(ops, sum(ops.values()), b.cx + k * g.cx + m.cx, depth, depth2, len(touched))
+        self._profiles[key] = r
+        return r
+
     def resources(self, component: str, *, k: int | None = None, target: Any = None, opt: int = 1) -> Resources:
         """:class:`Resources` of ``"B"``, ``"S_e"``, ``"S_0"``, ``"G"`` (each transpiled alone) or of
         ``"BG^k"`` with ``k=...`` (also written ``"BG^3"``): the measured circuit that runs."""
@@ -251,7 +474,7 @@ class BeliefUpdateTemplate(QueryTemplate):
                 k = int(m.group(1))
             if k is None:
                 raise ValueError("component 'BG^k' needs k=...")
-            return count(self.amplified(k, target=target, opt=opt))
+            return self.amplified_resources(k, target=target, opt=opt)
         if k is not None:
             raise ValueError(f"k applies to 'BG^k' only, not to {component!r}")
         return super().resources(component, target=target, opt=opt)
@@ -261,29 +484,28 @@ class BeliefUpdateTemplate(QueryTemplate):
                 f"observation={self.ddn.observation_labels[self.observation]!r}, qubits={self.layout.num_qubits})")
 
 
+def _build_belief_update(cache: CompileCache, ddn: DynamicDecisionNetwork, a: int, o: int,
+                         ancilla: bool | None) -> BeliefUpdateTemplate:
+    return BeliefUpdateTemplate(ddn, a, o, ancilla=ancilla, cache=cache)
+
+
 def belief_update_template(ddn: DynamicDecisionNetwork, action: Any, observation: Any, *,
-                           ancilla: bool | None = None) -> BeliefUpdateTemplate:
+                           ancilla: bool | None = None, cache: CompileCache | None = None) -> BeliefUpdateTemplate:
     """The (cached) belief-update template for ``(action, observation)``.
 
     ``ancilla``: ``True``/``False`` forces one clean ancilla for the multi-controlled Z gates;
-    ``None`` adds it only when it lowers the CX count of ``S_0``.
+    ``None`` adds it only when it lowers the CX count of ``S_0``. ``cache``: the
+    :class:`~qbrl.compile.cache.CompileCache` to use (default: the module's shared one).
     """
-    a, o = ddn.action_index(action), ddn.observation_index(observation)
-    if ancilla is not None and not isinstance(ancilla, bool):
-        raise ValueError(f"ancilla must be True, False or None, got {ancilla!r}")
-    return ddn.memo(("compile.belief_update", a, o, ancilla),
-                    lambda: BeliefUpdateTemplate(ddn, a, o, ancilla=ancilla))
+    return (DEFAULT_CACHE if cache is None else cache).belief_update(ddn, action, observation, ancilla=ancilla)
 
 
-def observation_template(ddn: DynamicDecisionNetwork, action: Any) -> ObservationTemplate:
+def observation_template(ddn: DynamicDecisionNetwork, action: Any, *, cache: CompileCache | None = None
+                         ) -> ObservationTemplate:
     """The (cached) template sampling P(O_{t+1} | b, a); ``decode`` gives ``(n, |observations|)``."""
-    a = ddn.action_index(action)
-    return ddn.memo(("compile.observation", a), lambda: ObservationTemplate(ddn, a, ddn.observations))
+    return (DEFAULT_CACHE if cache is None else cache).observation(ddn, action)
 
 
-def reward_template(ddn: DynamicDecisionNetwork, action: Any) -> RewardTemplate:
+def reward_template(ddn: DynamicDecisionNetwork, action: Any, *, cache: CompileCache | None = None) -> RewardTemplate:
     """The (cached) template sampling P(R_{t+1} | b, a); ``decode`` gives ``(n, |rewards|)``."""
-    a = ddn.action_index(action)
-    if not ddn.rewards:
-        raise ValueError(f"network {ddn.name!r} has no reward variable")
-    return ddn.memo(("compile.reward", a), lambda: RewardTemplate(ddn, a, ddn.rewards))
+    return (DEFAULT_CACHE if cache is None else cache).reward(ddn, action)

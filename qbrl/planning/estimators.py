@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..errors import BudgetExhausted, ImpossibleEvidence
-from ..exact import belief_update, expected_reward, observation_probabilities
+from ..errors import BudgetExhausted
+from ..exact import belief_update, expected_reward, impossible_evidence, observation_probabilities
 from ..model import DynamicDecisionNetwork
 from ..sampling import direct_sample, rejection_sample, sample_columns
 from ..stats import SamplingStats
@@ -27,6 +27,11 @@ from .tables import DenseTables, RowSampler
 
 __all__ = [
     "BeliefBatch",
+    "BeliefEstimator",
+    "ExactBelief",
+    "ClassicalRejection",
+    "QuantumRejection",
+    "make_belief_estimator",
     "reward_estimates",
     "observation_estimates",
     "belief_updates",
@@ -57,23 +62,7 @@ def add_resources(a: Any, b: Any) -> Any:
     return a + b
 
 
-def merge_stats(parts: list[SamplingStats]) -> SamplingStats:
-    """Σ of many SamplingStats built once (cheaper than chaining ``+``)."""
-    if not parts:
-        return SamplingStats()
-    if len(parts) == 1:
-        return parts[0]
-    hist: dict[int, int] = {}
-    for p in parts:
-        for k, c in p.k_histogram:
-            hist[k] = hist.get(k, 0) + c
-    names = sorted({n for p in parts for n in p.backend.split("+") if n})
-    return SamplingStats(
-        queries=sum(p.queries for p in parts), accepted=sum(p.accepted for p in parts),
-        shots=sum(p.shots for p in parts), grover_iterations=sum(p.grover_iterations for p in parts),
-        sampler_jobs=sum(p.sampler_jobs for p in parts), circuits=sum(p.circuits for p in parts),
-        wall_s=sum(p.wall_s for p in parts), k_histogram=tuple(sorted(hist.items())), backend="+".join(names),
-    )
+merge_stats = SamplingStats.total  # Σ of many stats (kept name; one implementation)
 
 
 @dataclass(frozen=True, eq=False)
@@ -183,47 +172,35 @@ def observations(
 
 
 # ---------------------------------------------------------------------------------- belief updates
-def belief_updates(
-    ddn: DynamicDecisionNetwork, tables: DenseTables | None, beliefs: np.ndarray,
-    node: np.ndarray, action: np.ndarray, observation: np.ndarray, *,
-    method: str, accepted: int | None = None, budgets: np.ndarray | None = None,
-    p_estimates: np.ndarray | None = None, gen: np.random.Generator,
-    backend: Any = "aer", schedule: Any = "exponential", max_queries: int = 10**7,
-    states: RowSampler | None = None, threads: int | None = None,
-) -> BeliefBatch:
-    """τ(b_node, a, o) for each query ``(node[i], action[i], observation[i])`` in one batch.
+@runtime_checkable
+class BeliefEstimator(Protocol):
+    """How the planner estimates b' = τ(b, a, o) for a batch of queries.
 
-    ``method`` is "exact", "classical" or "quantum". Sampled updates stop at ``accepted``
-    acceptances, or spend exactly ``budgets[i]`` queries (then possibly accept nothing). All
-    quantum queries go to :func:`qbrl.quantum.sample_many` in one call, each with its
-    ``p_estimates[i]`` for the cost-optimal schedule (``threads`` caps Aer's threads). ``states``
-    may pass a ready :class:`RowSampler` of ``beliefs``.
+    ``updates(ddn, tables, beliefs, node, action, observation, *, accepted, budgets, p_estimates,
+    gen, max_queries, states)`` returns a :class:`BeliefBatch` for the queries
+    ``(node[i], action[i], observation[i])``: stop at ``accepted`` acceptances, or spend exactly
+    ``budgets[i]`` queries. ``name`` is what records and reports call it; ``sampled`` whether it
+    spends queries; ``describe()`` its settings as plain data.
     """
-    q, S = node.size, ddn.n_states
-    if q == 0:
-        zeros = np.zeros(0, dtype=np.int64)
-        return BeliefBatch(np.empty((0, S)), zeros, zeros, (), None, 0.0, method)
-    if method == "exact":
-        return _exact_updates(ddn, tables, beliefs, node, action, observation)
-    t0 = time.perf_counter()
-    parts: tuple[SamplingStats, ...] = ()
-    gates = None
-    if method == "classical":
-        if tables is not None:
-            counts, spent = _rejection_dense(
-                tables, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
-                gen=gen, max_queries=max_queries, ddn=ddn, states=states)
-        else:
-            counts, spent, parts = _rejection_generic(
-                ddn, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
-                gen=gen, max_queries=max_queries)
-    elif method == "quantum":
-        counts, spent, parts, gates = _quantum(
-            ddn, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
-            p_estimates=p_estimates, gen=gen, backend=backend, schedule=schedule, max_queries=max_queries,
-            threads=threads)
-    else:  # pragma: no cover - validated by the planner
-        raise ValueError(f"unknown belief-update method {method!r}")
+
+    name: str
+    sampled: bool
+
+    def updates(self, ddn: DynamicDecisionNetwork, tables: DenseTables | None, beliefs: np.ndarray,
+                node: np.ndarray, action: np.ndarray, observation: np.ndarray, *, accepted: int | None,
+                budgets: np.ndarray | None, p_estimates: np.ndarray | None, gen: np.random.Generator,
+                max_queries: int, states: RowSampler | None = None) -> BeliefBatch: ...
+
+    def describe(self) -> dict: ...
+
+
+def _empty(ddn: DynamicDecisionNetwork, method: str) -> BeliefBatch:
+    zeros = np.zeros(0, dtype=np.int64)
+    return BeliefBatch(np.empty((0, ddn.n_states)), zeros, zeros, (), None, 0.0, method)
+
+
+def _batch(beliefs, node, counts, spent, parts, gates, t0, method) -> BeliefBatch:
+    """Empirical beliefs from accepted counts; a row with nothing accepted keeps its parent."""
     got = counts.sum(axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         post = counts / got[:, None]
@@ -234,6 +211,154 @@ def belief_updates(
                        time.perf_counter() - t0, method)
 
 
+@dataclass(frozen=True)
+class ExactBelief:
+    """Exact belief updates (no queries)."""
+
+    name = "exact"
+    sampled = False
+
+    def updates(self, ddn, tables, beliefs, node, action, observation, *, accepted=None, budgets=None,
+                p_estimates=None, gen=None, max_queries=None, states=None) -> BeliefBatch:
+        if node.size == 0:
+            return _empty(ddn, self.name)
+        return _exact_updates(ddn, tables, beliefs, node, action, observation)
+
+    def describe(self) -> dict:
+        return {"belief": self.name}
+
+
+@dataclass(frozen=True)
+class ClassicalRejection:
+    """Classical rejection sampling: vectorised over the batch on dense networks."""
+
+    name = "classical"
+    sampled = True
+
+    def updates(self, ddn, tables, beliefs, node, action, observation, *, accepted=None, budgets=None,
+                p_estimates=None, gen=None, max_queries=10**7, states=None) -> BeliefBatch:
+        if node.size == 0:
+            return _empty(ddn, self.name)
+        t0 = time.perf_counter()
+        parts: tuple[SamplingStats, ...] = ()
+        if tables is not None:
+            counts, spent = _rejection_dense(
+                tables, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
+                gen=gen, max_queries=max_queries, ddn=ddn, states=states)
+        else:
+            counts, spent, parts = _rejection_generic(
+                ddn, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
+                gen=gen, max_queries=max_queries)
+        return _batch(beliefs, node, counts, spent, parts, None, t0, self.name)
+
+    def describe(self) -> dict:
+        return {"belief": self.name}
+
+
+@dataclass(frozen=True, eq=False)
+class QuantumRejection:
+    """Quantum rejection sampling with an executor (:mod:`qbrl.quantum.backends`) and a schedule.
+
+    All queries of a batch go to one :func:`qbrl.quantum.sample_many` call (one batched set of
+    rounds), each with its P̂(o | b, a) for the cost-optimal schedule. ``gates`` of the batch are
+    the executed B·G^k resources (basis cx, rz, sx, x), composed per template and k.
+    """
+
+    executor: Any
+    schedule: Any
+    name = "quantum"
+    sampled = True
+
+    @classmethod
+    def from_names(cls, backend: Any = "aer", schedule: Any = "exponential", *, threads: int | None = None,
+                   target: Any = None, opt: int = 1) -> QuantumRejection:
+        """Resolve a backend name (or sampler) and a schedule name (or int k) once."""
+        from ..quantum import make_executor, make_schedule
+
+        return cls(make_executor(backend, target=target, opt=opt, threads=threads), make_schedule(schedule))
+
+    def updates(self, ddn, tables, beliefs, node, action, observation, *, accepted=None, budgets=None,
+                p_estimates=None, gen=None, max_queries=10**7, states=None) -> BeliefBatch:
+        if node.size == 0:
+            return _empty(ddn, self.name)
+        from ..quantum import BeliefQuery, sample_many
+
+        t0 = time.perf_counter()
+        q, S = node.size, ddn.n_states
+        queries = [
+            BeliefQuery(ddn, beliefs[node[i]].reshape(ddn.state_shape), int(action[i]), int(observation[i]),
+                        accepted=accepted, budget=None if budgets is None else int(budgets[i]),
+                        p_estimate=None if p_estimates is None else float(p_estimates[i]))
+            for i in range(q)
+        ]
+        results = sample_many(queries, schedule=self.schedule, backend=self.executor, rng=gen, max_queries=max_queries)
+        counts = np.zeros((q, S), dtype=np.int64)
+        spent = np.zeros(q, dtype=np.int64)
+        hist: dict[tuple[int, int], dict[int, int]] = {}
+        for i, (x, st) in enumerate(results):
+            if x.shape[0]:
+                counts[i] = np.bincount(np.ravel_multi_index(tuple(np.asarray(x, dtype=np.int64).T), ddn.state_shape),
+                                        minlength=S)
+            spent[i] = st.queries
+            h = hist.setdefault((int(action[i]), int(observation[i])), {})
+            for k, c in st.k_histogram:
+                h[k] = h.get(k, 0) + c
+        parts = tuple(r.stats for r in results)
+        return _batch(beliefs, node, counts, spent, parts, self._gates(ddn, hist), t0, self.name)
+
+    def _gates(self, ddn, hist) -> Any:
+        """Σ over templates and k of shots(k) · resources(B·G^k), composed (no circuit built)."""
+        from ..compile import belief_update_template
+
+        cache = getattr(self.executor, "cache", None)
+        total = empty_resources()
+        for (a, o), h in hist.items():
+            tpl = belief_update_template(ddn, a, o, cache=cache)
+            for k, shots in sorted(h.items()):
+                total = total + shots * tpl.amplified_resources(k)
+        return total
+
+    def describe(self) -> dict:
+        return {"belief": self.name, "backend": getattr(self.executor, "label", type(self.executor).__name__),
+                "schedule": getattr(self.schedule, "name", str(self.schedule))}
+
+
+def make_belief_estimator(belief: Any = "exact", *, backend: Any = "aer", schedule: Any = "exponential",
+                          threads: int | None = None) -> BeliefEstimator:
+    """A :class:`BeliefEstimator` from a name ("exact", "classical", "quantum") or an estimator
+    object (returned as is); ``backend``/``schedule``/``threads`` configure "quantum"."""
+    if not isinstance(belief, str):
+        if isinstance(belief, BeliefEstimator):
+            return belief
+        raise TypeError(f"belief must be a name or a BeliefEstimator, got {type(belief).__name__}")
+    if belief == "exact":
+        return ExactBelief()
+    if belief == "classical":
+        return ClassicalRejection()
+    if belief == "quantum":
+        return QuantumRejection.from_names(backend, schedule, threads=threads)
+    raise ValueError(f"unknown belief estimator {belief!r}: use 'exact', 'classical', 'quantum' or a BeliefEstimator")
+
+
+def belief_updates(
+    ddn: DynamicDecisionNetwork, tables: DenseTables | None, beliefs: np.ndarray,
+    node: np.ndarray, action: np.ndarray, observation: np.ndarray, *,
+    method: Any, accepted: int | None = None, budgets: np.ndarray | None = None,
+    p_estimates: np.ndarray | None = None, gen: np.random.Generator,
+    backend: Any = "aer", schedule: Any = "exponential", max_queries: int = 10**7,
+    states: RowSampler | None = None, threads: int | None = None,
+) -> BeliefBatch:
+    """τ(b_node, a, o) for each query ``(node[i], action[i], observation[i])`` in one batch.
+
+    The older functional form: ``method`` is a name ("exact", "classical", "quantum", resolved
+    here with ``backend``/``schedule``/``threads``) or a :class:`BeliefEstimator`; see
+    :meth:`BeliefEstimator.updates`. The planner resolves its estimator once and calls it directly.
+    """
+    est = make_belief_estimator(method, backend=backend, schedule=schedule, threads=threads)
+    return est.updates(ddn, tables, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
+                       p_estimates=p_estimates, gen=gen, max_queries=max_queries, states=states)
+
+
 def _draw_states(beliefs: np.ndarray, shape: tuple[int, ...], gen: np.random.Generator,
                  states: RowSampler | None = None) -> np.ndarray:
     """Joint states ``shape`` drawn from ``beliefs[i]`` along the first axis."""
@@ -241,11 +366,8 @@ def _draw_states(beliefs: np.ndarray, shape: tuple[int, ...], gen: np.random.Gen
     return (states or RowSampler(beliefs)).draw(rows, gen.random(shape))
 
 
-def _impossible(ddn: DynamicDecisionNetwork, a: int, o: int) -> ImpossibleEvidence:
-    return ImpossibleEvidence(
-        f"observation {ddn.observation_labels[o]!r} has probability 0 after action "
-        f"{ddn.action_labels[a]!r} from this belief; rejection sampling would never accept"
-    )
+def _impossible(ddn: DynamicDecisionNetwork, a: int, o: int):
+    return impossible_evidence(ddn, a, o)
 
 
 def _exact_updates(ddn, tables, beliefs, node, action, observation) -> BeliefBatch:
@@ -339,51 +461,6 @@ def _rejection_generic(ddn, beliefs, node, action, observation, *, accepted, bud
         spent[i] = st.queries
         parts.append(st)
     return counts, spent, tuple(parts)
-
-
-def _quantum(ddn, beliefs, node, action, observation, *, accepted, budgets, p_estimates, gen,
-             backend, schedule, max_queries, threads=None):
-    from ..quantum import BeliefQuery, executed_resources, sample_many
-
-    q, S = node.size, ddn.n_states
-    queries = []
-    for i in range(q):
-        p_hat = None if p_estimates is None else float(p_estimates[i])
-        queries.append(BeliefQuery(
-            ddn, beliefs[node[i]].reshape(ddn.state_shape), int(action[i]), int(observation[i]),
-            accepted=accepted, budget=None if budgets is None else int(budgets[i]), p_estimate=p_hat,
-        ))
-    extra = {"threads": threads} if threads is not None else {}
-    results = sample_many(queries, schedule=schedule, backend=backend, rng=gen, max_queries=max_queries, **extra)
-    counts = np.zeros((q, S), dtype=np.int64)
-    spent = np.zeros(q, dtype=np.int64)
-    parts = []
-    gates = empty_resources()
-    for i, (x, st) in enumerate(results):
-        x = np.asarray(x, dtype=np.int64)
-        if x.shape[0]:
-            counts[i] = np.bincount(np.ravel_multi_index(tuple(x.T), ddn.state_shape), minlength=S)
-        spent[i] = st.queries
-        parts.append(st)
-        gates = add_resources(gates, _executed(queries[i], st, executed_resources))
-    return counts, spent, tuple(parts), gates
-
-
-def _executed(query: Any, stats: SamplingStats, executed_resources: Any) -> Any:
-    """Σ_k shots(k) · resources(B·G^k) of ``stats``, one cached single-shot count per (a, o, k).
-
-    Same value as ``executed_resources(query, stats)``; the cache makes it O(distinct k).
-    """
-    total = empty_resources()
-    ddn = query.ddn
-    for k, shots in stats.k_histogram:
-        def one(k=k):
-            single = SamplingStats(queries=2 * k + 1, shots=1, grover_iterations=k, k_histogram=((k, 1),))
-            return executed_resources(query, single)
-
-        per_shot = ddn.memo(("planning.gates", query.action, query.observation, int(k)), one)
-        total = add_resources(total, int(shots) * per_shot)
-    return total
 
 
 def auto_budgets(p_estimates: np.ndarray, samples: int) -> np.ndarray:

@@ -28,11 +28,11 @@ from ..sampling import DEFAULT_MAX_QUERIES
 from ..stats import SamplingStats
 from .estimators import (
     BeliefBatch,
+    BeliefEstimator,
     add_resources,
     auto_budgets,
-    belief_updates,
     empty_resources,
-    merge_stats,
+    make_belief_estimator,
     observation_estimates,
     observations,
     rewards,
@@ -75,17 +75,6 @@ def _count(value: Any, what: str) -> int:
     return int(value)
 
 
-def _check_quantum(backend: Any, schedule: Any) -> None:
-    """Fail at construction, not mid-episode, on an unknown backend name or schedule."""
-    try:
-        from ..quantum import make_schedule
-    except ImportError as exc:  # pragma: no cover - only without the quantum layer
-        raise ValueError(f"belief='quantum' needs qbrl.quantum, which failed to import: {exc}") from exc
-    make_schedule(schedule)
-    if isinstance(backend, str) and backend not in QUANTUM_BACKENDS:
-        raise ValueError(f"unknown quantum backend {backend!r}: use one of {QUANTUM_BACKENDS} or a BaseSamplerV2")
-
-
 class LookaheadPlanner:
     """Depth-H lookahead with three estimators, each exact or sampled (paper §3.3).
 
@@ -95,13 +84,17 @@ class LookaheadPlanner:
     reward: "exact" or "direct" (mean of n direct samples).
     observation: "exact" or "direct" (frequencies of m direct samples).
     belief: "exact", "classical" (rejection sampling) or "quantum" (quantum rejection sampling on
-        ``backend`` with ``schedule``); a sampled update is the empirical belief of its samples.
+        ``backend`` with ``schedule``), or a :class:`~qbrl.planning.estimators.BeliefEstimator`
+        object (e.g. ``QuantumRejection(executor, schedule)``); names are resolved once, here.
+        A sampled update is the empirical belief of its samples.
     samples: the counts of the sampled estimators: one int for all (n = m = l), or a mapping
         ``{"reward": n, "observation": m, "belief": l}``.
     budget: ``None`` (stop at l accepted samples), an int (every belief update spends exactly
         that many queries), or ``"auto"`` (each spends ceil(l / P̂(o | b, a)), the classical
         agent's expected spend). A budgeted update that accepts nothing keeps the parent belief.
-    backend, schedule: passed to :func:`qbrl.quantum.sample_many`.
+    backend, schedule: for ``belief="quantum"``: a backend name ("aer", "ideal", "statevector"),
+        a ``BaseSamplerV2`` or an :class:`~qbrl.quantum.backends.Executor`; a schedule name, an
+        int k or a :class:`~qbrl.quantum.schedules.Schedule`.
     max_queries: cap per belief update (:class:`qbrl.BudgetExhausted` beyond it).
     threads: cap on Aer's threads (``None``: 1 thread below 16 qubits, Aer's own choice above).
     """
@@ -114,7 +107,7 @@ class LookaheadPlanner:
         discount: float | None = None,
         reward: str = "exact",
         observation: str = "exact",
-        belief: str = "exact",
+        belief: str | BeliefEstimator = "exact",
         samples: int | Mapping[str, int] | None = None,
         budget: int | str | None = None,
         backend: Any = "aer",
@@ -129,15 +122,22 @@ class LookaheadPlanner:
         self.discount = float(ddn.discount if discount is None else discount)
         if not 0.0 < self.discount <= 1.0:
             raise ValueError(f"discount must be in (0, 1], got {discount}")
-        for what, value, allowed in (("reward", reward, REWARD_METHODS),
-                                     ("observation", observation, OBSERVATION_METHODS),
-                                     ("belief", belief, BELIEF_METHODS)):
+        checks = [("reward", reward, REWARD_METHODS), ("observation", observation, OBSERVATION_METHODS)]
+        if isinstance(belief, str):
+            checks.append(("belief", belief, BELIEF_METHODS))
+        for what, value, allowed in checks:
             if value not in allowed:
                 raise ValueError(f"{what} estimator must be one of {allowed}, got {value!r}")
+        self.threads = None if threads is None else _count(threads, "threads")
+        if belief == "quantum" and isinstance(backend, str) and backend not in QUANTUM_BACKENDS:
+            raise ValueError(f"unknown quantum backend {backend!r}: use one of {QUANTUM_BACKENDS} or a BaseSamplerV2")
+        self.estimator: BeliefEstimator = make_belief_estimator(belief, backend=backend, schedule=schedule,
+                                                                threads=self.threads)
+        belief = self.estimator.name
         self.reward, self.observation, self.belief = reward, observation, belief
         counts = self._counts(samples)
         sampled = {"reward": reward == "direct", "observation": observation == "direct",
-                   "belief": belief != "exact"}
+                   "belief": bool(self.estimator.sampled)}
         self.samples: dict[str, int | None] = {}
         for kind in KINDS:
             if sampled[kind] and counts.get(kind) is None and not (kind == "belief" and isinstance(budget, int)):
@@ -145,17 +145,14 @@ class LookaheadPlanner:
             self.samples[kind] = counts.get(kind) if sampled[kind] else None
         self.max_queries = _count(max_queries, "max_queries")
         if budget is not None:
-            if belief == "exact":
+            if not self.estimator.sampled:
                 raise ValueError("budget= applies to sampled belief updates; belief='exact' spends no queries")
             if budget != "auto":
                 budget = _count(budget, "budget")
                 if budget > self.max_queries:
                     raise ValueError(f"budget={budget} exceeds max_queries={self.max_queries}")
         self.budget = budget
-        if belief == "quantum":
-            _check_quantum(backend, schedule)
         self.backend, self.schedule = backend, schedule
-        self.threads = None if threads is None else _count(threads, "threads")
 
     @staticmethod
     def _counts(samples: Any) -> dict[str, int]:
@@ -216,12 +213,11 @@ class LookaheadPlanner:
                 p_true = p_branch
             else:
                 p_true = observations(ddn, tables, beliefs, m=None, gen=gen)[0][node, act, obs]
-            batch = belief_updates(
-                ddn, tables, beliefs, node, act, obs, method=self.belief,
+            batch = self.estimator.updates(
+                ddn, tables, beliefs, node, act, obs,
                 accepted=None if self.budget is not None else self.samples["belief"],
                 budgets=self._budgets(p_branch), p_estimates=p_branch, gen=gen,
-                backend=self.backend, schedule=self.schedule, max_queries=self.max_queries, states=states,
-                threads=self.threads,
+                max_queries=self.max_queries, states=states,
             )
             batches.append(batch)
             child = np.full(p_hat.shape, -1, dtype=np.int64)
@@ -239,7 +235,7 @@ class LookaheadPlanner:
         stats = {kind: (SamplingStats.classical(queries=spent[kind][0], accepted=spent[kind][0],
                                                 wall_s=spent[kind][1]) if spent[kind][0] else SamplingStats())
                  for kind in ("reward", "observation")}
-        stats["belief"] = merge_stats([b.stats for b in batches if b.method != "exact"])
+        stats["belief"] = SamplingStats.total([b.stats for b in batches if b.method != "exact"])
         gates = empty_resources()
         for b in batches:
             gates = add_resources(gates, b.gates)
@@ -290,11 +286,11 @@ class LookaheadPlanner:
             m = self.samples["observation"]
             p_estimate = 1.0 / (m + 1) if m else 1.0
         p_arr = None if p_estimate is None else np.array([p_estimate])
-        batch = belief_updates(
+        batch = self.estimator.updates(
             ddn, tables, b, np.zeros(1, dtype=np.int64), np.array([a]), np.array([o]),
-            method=self.belief, accepted=None if self.budget is not None else self.samples["belief"],
+            accepted=None if self.budget is not None else self.samples["belief"],
             budgets=None if p_arr is None else self._budgets(p_arr), p_estimates=p_arr, gen=gen,
-            backend=self.backend, schedule=self.schedule, max_queries=self.max_queries, threads=self.threads,
+            max_queries=self.max_queries,
         )
         return BeliefUpdate(
             belief=batch.posteriors[0].reshape(ddn.state_shape), stats=batch.stats,

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ..stats import SamplingStats
+from ..stats import SamplingStats, tree_factors
 from .estimators import add_resources
 
 __all__ = ["KINDS", "UpdateLog", "PlanRecord", "PlanTotals", "tree_factors"]
@@ -40,13 +40,6 @@ def _kind_stats(stats: Mapping[str, SamplingStats] | None) -> Mapping[str, Sampl
         if not isinstance(v, SamplingStats):
             raise TypeError(f"stats[{k!r}] must be a SamplingStats, got {type(v).__name__}")
     return MappingProxyType(out)
-
-
-def tree_factors(p: np.ndarray) -> tuple[float, float]:
-    """``(c_l, q_l)`` = (Σ 1/p, Σ 1/sqrt(p)) over the positive entries of ``p`` (paper §4)."""
-    p = np.asarray(p, dtype=float)
-    p = p[p > 0]
-    return float(np.sum(1.0 / p)), float(np.sum(1.0 / np.sqrt(p)))
 
 
 @dataclass(frozen=True, eq=False)

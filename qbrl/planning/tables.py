@@ -22,11 +22,13 @@ from __future__ import annotations
 import networkx as nx
 import numpy as np
 
+from ..derived import DerivedCache
 from ..exact import transition_kernel
 from ..model import DynamicDecisionNetwork
 
 __all__ = ["DenseTables", "dense_tables", "RowSampler"]
 
+_CACHE = DerivedCache("planning")
 _MAX_EINSUM_AXES = 52
 _MAX_REWARD_JOINT = 1 << 16
 
@@ -101,7 +103,7 @@ def dense_tables(ddn: DynamicDecisionNetwork) -> DenseTables | None:
             return None
         return DenseTables(ddn)
 
-    return ddn.memo(("planning.dense",), build)
+    return _CACHE.get(ddn, ("planning.dense",), build)
 
 
 def _reward_inputs(ddn: DynamicDecisionNetwork) -> list[str]:

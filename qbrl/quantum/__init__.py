@@ -10,13 +10,37 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..compile import Resources, belief_update_template
+from ..compile import CompileCache, Resources, belief_update_template
 from ..stats import SamplingStats
+from .backends import (
+    AerExecutor,
+    Executor,
+    IdealExecutor,
+    SamplerExecutor,
+    StatevectorExecutor,
+    make_executor,
+)
 from .costs import acceptance_probability, cost_limit, expected_cost, optimal_k
-from .engine import DEFAULT_MAX_QUERIES, BeliefQuery, CallInfo, rejection_sample, sample_many
+from .engine import (
+    DEFAULT_MAX_QUERIES,
+    BeliefQuery,
+    CallInfo,
+    QueryResult,
+    SampleBatch,
+    rejection_sample,
+    sample_many,
+)
 from .schedules import Exponential, Fixed, Optimal, Schedule, Warm, make_schedule
 
 __all__ = [
+    "AerExecutor",
+    "Executor",
+    "IdealExecutor",
+    "QueryResult",
+    "SampleBatch",
+    "SamplerExecutor",
+    "StatevectorExecutor",
+    "make_executor",
     "BeliefQuery",
     "CallInfo",
     "DEFAULT_MAX_QUERIES",
@@ -36,13 +60,15 @@ __all__ = [
 ]
 
 
-def executed_resources(query: BeliefQuery, stats: SamplingStats, *, target: Any = None, opt: int = 1):
+def executed_resources(query: BeliefQuery, stats: SamplingStats, *, target: Any = None, opt: int = 1,
+                       cache: CompileCache | None = None) -> Resources:
     """Gates executed by ``stats``' shots: Σ_k shots(k) · resources(B·G^k) in the given basis.
 
-    For the ideal backend this is what the same shots cost on circuits (nothing was executed).
+    Composed from the template's per-piece profiles (no circuit is built to be counted). For the
+    ideal backend this is what the same shots cost on circuits (nothing was executed).
     """
-    tpl = belief_update_template(query.ddn, query.action, query.observation)
+    tpl = belief_update_template(query.ddn, query.action, query.observation, cache=cache)
     total = Resources.zero()
     for k, shots in stats.k_histogram:
-        total = total + shots * tpl.resources("BG^k", k=k, target=target, opt=opt)
+        total = total + shots * tpl.amplified_resources(k, target=target, opt=opt)
     return total

@@ -1,36 +1,59 @@
-"""Executors run one round of grouped attempts: each group is (template key, k, belief, shots).
+"""Executors: what runs one round of grouped attempts. Each group is (query, k, belief, shots).
 
-- :class:`IdealExecutor` (``backend="ideal"``): no circuits. Acceptance per shot is
+An executor is a settings object behind the :class:`Executor` protocol: built once (names are
+resolved by :func:`make_executor`, at the edge), then handed every round with the caller's rng.
+
+- :class:`IdealExecutor` (``"ideal"``): no circuits. Acceptance per shot is
   Bernoulli(sin²((2k+1)θ)) with sin²θ the exact P(e); accepted values come from the exact
-  conditional. The same distribution as executing the circuits; always labelled "ideal".
-- :class:`CircuitExecutor`: binds each group's belief into the transpiled B·G^k template, sends
-  all groups of a round as PUBs of ONE Sampler job, and decodes the register ``meas``.
-  ``backend="aer"`` uses ``qiskit_aer.primitives.SamplerV2`` with a fresh ``seed_simulator`` per
-  job drawn from the caller's rng, circuits transpiled to Aer's ``u, cx`` unless a target is given; ``"statevector"`` uses ``qiskit.primitives.StatevectorSampler``
-  seeded with a spawned Generator; any other ``BaseSamplerV2`` is used as given.
+  conditional. Exact P(e) and posteriors are computed once per (belief, action, observation),
+  vectorised over all queries of a call (:meth:`IdealExecutor.prepare`). The same distribution
+  as executing the circuits; always labelled "ideal".
+- :class:`AerExecutor` (``"aer"``): Qiskit Aer's ``AerSimulator`` run directly. A round's groups
+  that share (template, k) form ONE circuit whose belief Parameters carry every belief of the
+  round as parameter sets (Aer's runtime parameter binding), all circuits of a round go in ONE
+  ``run`` call with a fresh ``seed_simulator`` drawn from the caller's rng, and outcomes are read
+  as counts: the shots of one (circuit, belief) are i.i.d., so a uniformly random subset of the
+  requested size (a multivariate hypergeometric draw) in random order is the same law as the
+  first shots of an ordered record, without Aer's per-shot memory strings. Circuits are
+  transpiled to Aer's ``u, cx`` unless a target is given. Aer's own simulation time (result
+  metadata ``time_taken_execute``) is kept per call.
+- :class:`SamplerExecutor`: any ``BaseSamplerV2`` (a device, a fake backend, a user's Aer
+  ``SamplerV2``): one PUB per (template, k) with the round's beliefs as parameter sets, one job
+  per round. :class:`StatevectorExecutor` (``"statevector"``) is Qiskit's ``StatevectorSampler``
+  seeded per job.
+
+Circuit executors own a :class:`qbrl.compile.CompileCache` (default: the shared one), so templates
+are compiled once per network, action, observation, target and level, and only when used.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
 import numpy as np
 
-from ..compile import belief_update_template
+from ..compile import CompileCache, belief_update_template
+from ..compile.cache import DEFAULT_CACHE
 from ..compile.template import bitarray_ints
-from ..exact import belief_update, evidence_probability
+from ..exact import batch_updates, impossible_evidence
 from ..rng import seed_int
 from .costs import acceptance_probability
 
-__all__ = ["Group", "IdealExecutor", "CircuitExecutor", "make_executor", "AER_BASIS"]
+__all__ = [
+    "Group", "Executor", "IdealExecutor", "CircuitExecutor", "AerExecutor", "SamplerExecutor",
+    "StatevectorExecutor", "make_executor", "AER_BASIS", "BACKENDS", "JobInfo",
+]
 
 # Aer executes the circuits transpiled to its native u + cx (the same unitaries as the cx, rz, sx,
 # x circuits that resources are reported in, with about half the instructions to simulate)
 AER_BASIS = ("cx", "u")
 SMALL_QUBITS = 16  # below this width Aer runs single-threaded unless threads= is given
-PAD_ALL = 1024  # Aer rounds whose PUBs need at most this many shots run as one simulator call
+BACKENDS = ("aer", "ideal", "statevector")
 
 
 class Group:
-    """Attempts of one round that share (template, k, belief): one PUB with ``shots`` shots."""
+    """Attempts of one round that share (template, k, belief): ``shots`` shots of one circuit."""
 
     __slots__ = ("query", "k", "belief_key", "shots")
 
@@ -38,117 +61,266 @@ class Group:
         self.query, self.k, self.belief_key, self.shots = query, k, belief_key, shots
 
 
+@dataclass(frozen=True)
+class JobInfo:
+    """One executed round: PUBs (circuits × parameter sets for circuit executors) and the
+    backend's own simulation seconds (Aer's result metadata; 0 where unknown)."""
+
+    pubs: int = 0
+    simulation_s: float = 0.0
+
+
+@runtime_checkable
+class Executor(Protocol):
+    """Runs rounds: ``run(groups, gen)`` -> per group ``(accept (shots,) bool, values (shots, |S'|))``.
+
+    ``label`` names it in stats; ``lookahead`` says whether a round costs enough (a simulator or
+    device call) that exponential search should draw several attempts per sample in one round.
+    ``prepare(queries)`` is called once per :func:`~qbrl.quantum.sample_many` call before any round.
+    """
+
+    label: str
+    lookahead: bool
+
+    def prepare(self, queries: list) -> None: ...
+
+    def run(self, groups: list[Group], gen: np.random.Generator) -> tuple[list[tuple[np.ndarray, np.ndarray]], JobInfo]: ...
+
+
 class IdealExecutor:
     """Exact-law sampling without circuits: the speed limit of the circuit path."""
 
     label = "ideal"
-    needs_circuits = False
+    lookahead = False
 
-    def __init__(self, gen: np.random.Generator):
-        self.gen = gen
-        self._cache: dict = {}
+    def __init__(self) -> None:
+        self._law: dict = {}
 
-    def _law(self, q, key):
-        ck = (id(q.ddn), q.action, q.observation, key)
-        if ck not in self._cache:
-            p = evidence_probability(q.ddn, q.belief, q.action, q.observation)
-            post = belief_update(q.ddn, q.belief, q.action, q.observation).reshape(-1) if p > 0 else None
-            self._cache[ck] = (p, post)
-        return self._cache[ck]
+    def prepare(self, queries: list) -> None:
+        """Exact P(e) and posterior of every distinct (belief, action, observation), vectorised."""
+        todo, keys, seen = [], [], set()
+        for q in queries:
+            key = (id(q.ddn), q.action, q.observation, q.belief_key)
+            if key not in self._law and key not in seen:
+                seen.add(key)
+                todo.append(q)
+                keys.append(key)
+        by_net: dict[int, list[int]] = {}
+        for i, q in enumerate(todo):
+            by_net.setdefault(id(q.ddn), []).append(i)
+        for rows in by_net.values():
+            ddn = todo[rows[0]].ddn
+            beliefs = np.stack([todo[i].belief.reshape(-1) for i in rows])
+            p, post = batch_updates(ddn, beliefs, np.array([todo[i].action for i in rows]),
+                                    np.array([todo[i].observation for i in rows]))
+            for j, i in enumerate(rows):
+                if not p[j] > 0:
+                    raise impossible_evidence(ddn, todo[i].action, todo[i].observation, "; no circuit was run")
+                self._law[keys[i]] = (float(p[j]), post[j])
 
-    def run(self, groups: list[Group]) -> list[tuple[np.ndarray, np.ndarray]]:
+    def p_exact(self, q) -> float:
+        """Exact P(e) of a prepared query."""
+        return self._law[(id(q.ddn), q.action, q.observation, q.belief_key)][0]
+
+    def run(self, groups, gen):
         out = []
         for g in groups:
             q = g.query
-            p, post = self._law(q, g.belief_key)
-            accept = self.gen.random(g.shots) < acceptance_probability(g.k, p)
+            key = (id(q.ddn), q.action, q.observation, g.belief_key)
+            if key not in self._law:
+                self.prepare([q])
+            p, post = self._law[key]
+            accept = gen.random(g.shots) < acceptance_probability(g.k, p)
             values = np.zeros((g.shots, len(q.ddn.next_states)), dtype=np.int64)
             n = int(accept.sum())
             if n:
-                joint = self.gen.choice(post.size, size=n, p=post)
+                joint = gen.choice(post.size, size=n, p=post)
                 values[accept] = np.stack(np.unravel_index(joint, q.ddn.state_shape), axis=1)
             out.append((accept, values))
-        return out
+        return out, JobInfo(pubs=len(groups))
 
 
 class CircuitExecutor:
-    """Runs the rounds' PUBs on a ``BaseSamplerV2``, one job per round."""
+    """Shared part of the executors that run circuits: templates from a compile cache, the
+    round's groups merged into one circuit per (template, k) with the beliefs as parameter sets."""
 
-    needs_circuits = True
+    lookahead = True
+    label = "circuits"
 
-    def __init__(self, sampler, label: str, *, gen: np.random.Generator | None = None,
-                 target=None, opt: int = 1, threads: int | None = None):
-        self.sampler, self.label, self.gen, self.target, self.opt = sampler, label, gen, target, opt
-        self.threads = threads
+    def __init__(self, *, target: Any = None, opt: int = 1, cache: CompileCache | None = None) -> None:
+        self.target, self.opt = target, opt
+        self.cache = DEFAULT_CACHE if cache is None else cache
         self._params: dict = {}
 
-    def _shots(self, needed: list[int]) -> list[int]:
-        """Shots to request for PUBs that need ``needed``.
+    def prepare(self, queries: list) -> None:
+        pass
 
-        Aer's SamplerV2 starts one simulation call per distinct shot count, so for Aer the counts
-        are padded: to the round's largest when that is at most ``PAD_ALL`` (one call per round),
-        else each to the next power of two (a handful of calls). Aer samples all shots of a PUB
-        from one final statevector, so padding costs next to nothing; the extra outcomes are never
-        read and are not counted in any statistic. Other samplers get exactly what they need.
-        """
-        if self.gen is None:
-            return [int(n) for n in needed]
-        top = max(needed)
-        if top <= PAD_ALL:
-            return [int(top)] * len(needed)
-        return [1 << (int(n) - 1).bit_length() if n > 1 else 1 for n in needed]
+    def template(self, q):
+        return belief_update_template(q.ddn, q.action, q.observation, cache=self.cache)
 
-    def _template(self, q):
-
-        return belief_update_template(q.ddn, q.action, q.observation)
-
-    def run(self, groups: list[Group]) -> list[tuple[np.ndarray, np.ndarray]]:
-        pubs, tpls = [], []
-        shots = self._shots([g.shots for g in groups])
-        for g, n_shots in zip(groups, shots):
-            tpl = self._template(g.query)
-            circ = tpl.amplified(g.k, target=self.target, opt=self.opt)
-            pk = (id(tpl), g.belief_key)
-            if pk not in self._params:
-                self._params[pk] = np.asarray(tpl.belief_parameter_values(g.query.belief), dtype=float)
-            values = self._params[pk] if circ.num_parameters else None
-            pubs.append((circ, values, n_shots))
-            tpls.append(tpl)
-        if self.gen is not None:  # Aer samplers: a fresh seed per job keeps rounds independent
-            run = self.sampler.options.run_options
-            run["seed_simulator"] = seed_int(self.gen)
-            # Aer's threads only pay off on wide circuits; on small ones (and a busy machine)
-            # OpenMP overhead makes a job 10x slower. threads= overrides.
-            wide = max(c.num_qubits for c, _, _ in pubs) >= SMALL_QUBITS
-            run["max_parallel_threads"] = self.threads if self.threads else (0 if wide else 1)
-        try:
-            result = self.sampler.run(pubs).result()
-        except Exception as exc:  # surface backend failures with the circuits named
-            names = sorted({f"{g.query.ddn.name}[a={g.query.action},o={g.query.observation},k={g.k}]" for g in groups})
-            raise RuntimeError(f"{self.label} sampler job failed on circuits {names}: {exc}") from exc
+    def _merge(self, groups: list[Group]):
+        """``[(template, circuit, parameter rows (n, P) or None, [(group index, row)])]``: one
+        entry per (template, k); each distinct belief of it is one parameter row."""
+        pubs: dict[tuple, dict] = {}
+        for i, g in enumerate(groups):
+            tpl = self.template(g.query)
+            key = (id(tpl), g.k)
+            e = pubs.get(key)
+            if e is None:
+                e = pubs[key] = {"tpl": tpl, "circ": tpl.amplified(g.k, target=self.target, opt=self.opt),
+                                 "queries": [], "rows": {}, "members": []}
+            bk = g.belief_key if e["circ"].num_parameters else b""  # no belief qubits: one row
+            if bk not in e["rows"]:
+                e["rows"][bk] = len(e["queries"])
+                e["queries"].append(g.query)
+            e["members"].append((i, e["rows"][bk]))
         out = []
-        for g, tpl, res in zip(groups, tpls, result):
-            ints = bitarray_ints(res.data.meas)[: g.shots]  # padded shots are discarded unseen
-            accept, vals = tpl.decode(ints)
-            out.append((np.asarray(accept, dtype=bool), np.asarray(vals, dtype=np.int64)))
+        for e in pubs.values():
+            table = self._parameter_rows(e["tpl"], e["queries"]) if e["circ"].num_parameters else None
+            out.append((e["tpl"], e["circ"], table, e["members"]))
         return out
 
+    def _parameter_rows(self, tpl, queries) -> np.ndarray:
+        missing = [q for q in queries if (id(tpl), q.belief_key) not in self._params]
+        if missing:
+            table = tpl.parameter_table(np.stack([q.belief.reshape(-1) for q in missing]))
+            for q, row in zip(missing, table):
+                self._params[(id(tpl), q.belief_key)] = row
+        return np.stack([self._params[(id(tpl), q.belief_key)] for q in queries])
 
-def make_executor(backend, gen: np.random.Generator, *, target=None, opt: int = 1, threads: int | None = None):
-    """An executor for ``backend``: "aer", "ideal", "statevector", or a BaseSamplerV2 instance."""
-    if isinstance(backend, (IdealExecutor, CircuitExecutor)):
-        return backend
-    if backend == "ideal":
-        return IdealExecutor(gen)
-    if backend == "aer":
-        from qiskit_aer.primitives import SamplerV2
+    def _fail(self, groups, exc):
+        names = sorted({f"{g.query.ddn.name}[a={g.query.action},o={g.query.observation},k={g.k}]" for g in groups})
+        return RuntimeError(f"{self.label} sampler job failed on circuits {names}: {exc}")
 
-        tgt = list(AER_BASIS) if target is None else target
-        return CircuitExecutor(SamplerV2(), "aer", gen=gen, target=tgt, opt=opt, threads=threads)
-    if backend == "statevector":
+
+def _decode_into(out, groups, tpl, members, ints_per_row):
+    for i, row in members:
+        accept, vals = tpl.decode(ints_per_row[row][: groups[i].shots])
+        out[i] = (np.asarray(accept, dtype=bool), np.asarray(vals, dtype=np.int64))
+
+
+class AerExecutor(CircuitExecutor):
+    """Qiskit Aer's ``AerSimulator`` run directly; see the module docstring."""
+
+    label = "aer"
+
+    def __init__(self, *, threads: int | None = None, target: Any = None, opt: int = 1,
+                 cache: CompileCache | None = None, **options: Any) -> None:
+        super().__init__(target=list(AER_BASIS) if target is None else target, opt=opt, cache=cache)
+        from qiskit_aer import AerSimulator
+
+        self.threads = threads
+        self.simulator = AerSimulator(**options)
+
+    def run(self, groups, gen):
+        merged = self._merge(groups)
+        circuits, binds, counts_rows = [], [], []
+        need = max(g.shots for g in groups)
+        for _tpl, circ, table, _members in merged:
+            circuits.append(circ)
+            if table is None:
+                binds.append({})
+                counts_rows.append(1)
+            else:
+                binds.append({p: table[:, j].tolist() for j, p in enumerate(circ.parameters)})
+                counts_rows.append(table.shape[0])
+        wide = max(c.num_qubits for c in circuits) >= SMALL_QUBITS
+        threads = self.threads if self.threads else (0 if wide else 1)
+        kw = {"parameter_binds": binds} if any(binds) else {}
+        try:
+            result = self.simulator.run(circuits, shots=need, seed_simulator=seed_int(gen),
+                                        max_parallel_threads=threads, **kw).result()
+        except Exception as exc:  # surface backend failures with the circuits named
+            raise self._fail(groups, exc) from exc
+        if not result.success:
+            raise self._fail(groups, result.status)
+        sim_s = float(result.metadata.get("time_taken_execute", 0.0) or 0.0)
+        out: list = [None] * len(groups)
+        exp = 0
+        for (tpl, _circ, _table, members), n_rows in zip(merged, counts_rows):
+            want: dict[int, int] = {}
+            for i, row in members:
+                want[row] = max(want.get(row, 0), groups[i].shots)
+            ints = []
+            for row in range(n_rows):
+                data = result.results[exp + row].data.counts
+                keys = np.fromiter((int(k, 16) for k in data), dtype=np.int64, count=len(data))
+                cnt = np.fromiter(data.values(), dtype=np.int64, count=len(data))
+                take = gen.multivariate_hypergeometric(cnt, want.get(row, 0)) if want.get(row, 0) < need else cnt
+                shots = np.repeat(keys, take)
+                gen.shuffle(shots)
+                ints.append(shots)
+            exp += n_rows
+            _decode_into(out, groups, tpl, members, ints)
+        return out, JobInfo(pubs=sum(counts_rows), simulation_s=sim_s)
+
+
+class SamplerExecutor(CircuitExecutor):
+    """Any ``BaseSamplerV2``: one PUB per (template, k), the beliefs as parameter sets, one job a round."""
+
+    def __init__(self, sampler: Any, *, target: Any = None, opt: int = 1, cache: CompileCache | None = None,
+                 label: str | None = None) -> None:
+        super().__init__(target=target, opt=opt, cache=cache)
+        self.sampler = sampler
+        self.label = label or type(sampler).__name__
+        from qiskit_aer.primitives import SamplerV2 as AerSamplerV2
+
+        self._aer = isinstance(sampler, AerSamplerV2)
+
+    def _sampler(self, gen):
+        return self.sampler
+
+    def run(self, groups, gen):
+        merged = self._merge(groups)
+        pubs = []
+        for _tpl, circ, table, members in merged:
+            shots = max(groups[i].shots for i, _ in members)
+            pubs.append((circ, table, shots) if table is not None else (circ, None, shots))
+        sampler = self._sampler(gen)
+        if self._aer:  # a fresh seed per job keeps rounds independent
+            sampler.options.run_options["seed_simulator"] = seed_int(gen)
+        try:
+            result = sampler.run(pubs).result()
+        except Exception as exc:
+            raise self._fail(groups, exc) from exc
+        out: list = [None] * len(groups)
+        n_sets = 0
+        for (tpl, _circ, table, members), res in zip(merged, result):
+            arr = res.data.meas
+            rows = 1 if table is None else table.shape[0]
+            n_sets += rows
+            ints = [bitarray_ints(arr[r] if table is not None else arr) for r in range(rows)]
+            _decode_into(out, groups, tpl, members, ints)
+        return out, JobInfo(pubs=n_sets)
+
+
+class StatevectorExecutor(SamplerExecutor):
+    """Qiskit's ``StatevectorSampler``, seeded per job from the caller's rng (exact, for tests)."""
+
+    def __init__(self, *, target: Any = None, opt: int = 1, cache: CompileCache | None = None) -> None:
         from qiskit.primitives import StatevectorSampler
 
-        return CircuitExecutor(StatevectorSampler(seed=gen.spawn(1)[0]), "statevector", target=target, opt=opt)
+        super().__init__(StatevectorSampler(), target=target, opt=opt, cache=cache, label="statevector")
+
+    def _sampler(self, gen):
+        from qiskit.primitives import StatevectorSampler
+
+        return StatevectorSampler(seed=gen.spawn(1)[0])
+
+
+def make_executor(backend: Any = "aer", *, target: Any = None, opt: int = 1, threads: int | None = None,
+                  cache: CompileCache | None = None) -> Executor:
+    """An executor for ``backend``: "aer", "ideal", "statevector", a ``BaseSamplerV2`` or an
+    :class:`Executor` (returned as is). Called once, where a name enters the program."""
+    if isinstance(backend, (IdealExecutor, CircuitExecutor)) or (
+            not isinstance(backend, str) and isinstance(backend, Executor)):
+        return backend
+    if backend == "ideal":
+        return IdealExecutor()
+    if backend == "aer":
+        return AerExecutor(threads=threads, target=target, opt=opt, cache=cache)
+    if backend == "statevector":
+        return StatevectorExecutor(target=target, opt=opt, cache=cache)
     from qiskit.primitives import BaseSamplerV2, StatevectorSampler
     from qiskit_aer.primitives import SamplerV2 as AerSamplerV2
 
@@ -161,8 +333,8 @@ def make_executor(backend, gen: np.random.Generator, *, target=None, opt: int = 
                 "random numbers in every job, so rounds would not be independent. Build it with seed=None "
                 "(qbrl then seeds every Aer job from rng=) or, for StatevectorSampler, a numpy Generator"
             )
-        gen_aer = gen if isinstance(backend, AerSamplerV2) else None
-        return CircuitExecutor(backend, type(backend).__name__, gen=gen_aer, target=target, opt=opt, threads=threads)
+        return SamplerExecutor(backend, target=target, opt=opt, cache=cache)
     raise ValueError(
-        f"unknown backend {backend!r}: use 'aer', 'ideal', 'statevector' or a qiskit BaseSamplerV2"
+        f"unknown backend {backend!r}: use one of {BACKENDS}, a qiskit BaseSamplerV2 or a qbrl Executor"
     )
+

@@ -45,3 +45,4 @@ def optimal_k(p: float) -> int:
 def cost_limit(p: float) -> float:
     """C*(p) = min_k (2k+1)/sin²((2k+1)θ), the least expected queries per accepted sample."""
     return float(expected_cost(optimal_k(p), p))
+

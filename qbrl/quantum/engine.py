@@ -13,8 +13,19 @@ attempt whose 2k+1 does not fit is clipped to the largest k that fits (any k giv
 It runs ``ceil(E[samples] / 4)`` parallel slots (at least 1), E[samples] = Q / C*(p) with p the
 query's estimate or the exact P(e) when known, so at most one partial sample per slot is wasted.
 
+Look-ahead (fewer rounds, same law): on executors whose rounds are costly (circuits: one
+simulator or device call per round), a query in ``accepted`` mode whose schedule can look ahead
+(exponential search) gives each pending sample its next ``d`` attempts in one round, each drawn as
+if the earlier ones failed; a sample keeps its attempts up to its first success, and the later
+ones are discarded unseen and not counted (as in stream mode). ``d`` is chosen from the query's
+P(e) estimate so that nearly every sample finishes in one round, or doubles per round without one.
+
 Costs: a shot with k iterations is 2k+1 queries. Each query's stats count the jobs and PUBs it took
 part in; the call's wall time is shared among queries in proportion to their queries.
+
+No exact inference runs in the query path: impossible evidence is refused by structure (a zero
+CPT column) plus, where the network is small enough to hold the dense P(o | s, a), one dot
+product; the ``ideal`` executor computes the exact laws it needs once per call, vectorised.
 """
 
 from __future__ import annotations
@@ -23,21 +34,24 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..errors import BudgetExhausted, ImpossibleEvidence
-from ..exact import evidence_probability, transition_kernel
+from ..errors import BudgetExhausted
+from ..exact import dense_evidence_probability, evidence_probability, impossible_evidence
 from ..model import DynamicDecisionNetwork
 from ..rng import RngLike, as_generator
-from ..sampling import DEFAULT_MAX_QUERIES, structurally_impossible
+from ..sampling import DEFAULT_MAX_QUERIES, check_stop_rule, structurally_impossible
 from ..stats import SamplingStats
 from .backends import Group, make_executor
 from .costs import acceptance_probability, cost_limit
 from .schedules import make_schedule
 
-__all__ = ["BeliefQuery", "CallInfo", "sample_many", "rejection_sample", "DEFAULT_MAX_QUERIES"]
+__all__ = ["BeliefQuery", "CallInfo", "QueryResult", "SampleBatch", "sample_many", "rejection_sample",
+           "DEFAULT_MAX_QUERIES"]
+
+_UNSET = object()
 
 
 
@@ -47,6 +61,7 @@ class BeliefQuery:
 
     Give exactly one of ``accepted`` (samples wanted) and ``budget`` (queries to spend).
     ``p_estimate`` is the caller's estimate of P(o | b, a), used by the cost-optimal schedule.
+    Building a query runs no inference: :attr:`p_exact` is computed on first use only.
     """
 
     ddn: DynamicDecisionNetwork
@@ -56,27 +71,41 @@ class BeliefQuery:
     accepted: int | None = None
     budget: int | None = None
     p_estimate: float | None = None
-    _p_exact: float | None = field(default=None, repr=False)
+    _p_exact: Any = field(default=_UNSET, repr=False)
+    _key: bytes = field(default=b"", repr=False)
 
     def __post_init__(self):
         d = self.ddn
         object.__setattr__(self, "belief", d.validate_belief(self.belief))
         object.__setattr__(self, "action", d.action_index(self.action))
         object.__setattr__(self, "observation", d.observation_index(self.observation))
-        if (self.accepted is None) == (self.budget is None):
-            raise ValueError("give exactly one of accepted= (samples to accept) or budget= (queries to spend)")
-        n = self.accepted if self.accepted is not None else self.budget
-        if int(n) != n or n < 0:
-            raise ValueError(f"{'accepted' if self.accepted is not None else 'budget'} must be a non-negative int, got {n!r}")
+        check_stop_rule(self.accepted, self.budget)
         if self.p_estimate is not None and not 0 <= self.p_estimate <= 1:
             raise ValueError(f"p_estimate must be in [0, 1], got {self.p_estimate}")
-        if transition_kernel(d, self.action) is not None:
-            object.__setattr__(self, "_p_exact", evidence_probability(d, self.belief, self.action, self.observation))
+        object.__setattr__(self, "_key", self.belief.tobytes())
+
+    @property
+    def belief_key(self) -> bytes:
+        """The belief's bytes: queries with equal keys share circuits' parameter sets."""
+        return self._key
+
+    @property
+    def p_dense(self) -> float | None:
+        """P(e) by one dot product where the network holds a dense P(o | s, a), else None (cached)."""
+        if self._p_exact is _UNSET:
+            object.__setattr__(self, "_p_exact", dense_evidence_probability(self.ddn, self.belief, self.action,
+                                                                            self.observation))
+        return self._p_exact
 
     @property
     def p_exact(self) -> float | None:
-        """Exact P(e) when the network is small enough to know it, else None."""
-        return self._p_exact
+        """Exact P(e) when the network is small enough to know it cheaply, else None."""
+        return self.p_dense
+
+    def exact_p_evidence(self) -> float:
+        """Exact P(e) by inference, whatever the network's size (may be slow on large ones)."""
+        p = self.p_dense
+        return evidence_probability(self.ddn, self.belief, self.action, self.observation) if p is None else p
 
     @property
     def label(self) -> str:
@@ -86,12 +115,41 @@ class BeliefQuery:
 
 @dataclass(frozen=True)
 class CallInfo:
-    """Totals of one :func:`sample_many` call: rounds (= sampler jobs), PUBs, wall time."""
+    """Totals of one :func:`sample_many` call: rounds (= sampler jobs), PUBs, wall time, and the
+    backend's own simulation seconds (Aer's result metadata; 0 for the ideal backend)."""
 
     rounds: int
     jobs: int
     pubs: int
     wall_s: float
+    simulation_s: float = 0.0
+
+
+class QueryResult(NamedTuple):
+    """Samples ``(n, len(ddn.next_states))`` of one query and what they cost."""
+
+    samples: np.ndarray
+    stats: SamplingStats
+
+
+@dataclass(frozen=True, eq=False)
+class SampleBatch(Sequence):
+    """What :func:`sample_many` returns: one :class:`QueryResult` per query (it is a sequence of
+    them, so ``for samples, stats in batch`` works) and the call's :class:`CallInfo`."""
+
+    results: tuple[QueryResult, ...]
+    info: CallInfo
+
+    def __getitem__(self, i):
+        return self.results[i]
+
+    def __len__(self) -> int:
+        return len(self.results)
+
+    @property
+    def stats(self) -> SamplingStats:
+        """All queries' stats together."""
+        return SamplingStats.total([r.stats for r in self.results])
 
 
 class _Run:
@@ -99,7 +157,7 @@ class _Run:
 
     def __init__(self, q: BeliefQuery, schedule, max_queries: int):
         self.q = q
-        p_hint = q.p_estimate if q.p_estimate is not None else q.p_exact
+        p_hint = q.p_estimate if q.p_estimate is not None else q.p_dense
         if q.accepted is not None:
             n = q.accepted
         else:
@@ -115,9 +173,9 @@ class _Run:
         self.hist: dict[int, int] = {}
         self.samples: list[np.ndarray] = []
         self.n_acc = 0
-        self.key = q.belief.tobytes()
+        self.key = q.belief_key
         self.p_hint = p_hint
-        self.tries = self.hits = self.stream_rounds = 0
+        self.tries = self.hits = self.stream_rounds = self.ahead_rounds = 0
 
     def acc_estimate(self, k: int) -> float | None:
         """Acceptance probability at k: observed once 50 stream attempts exist, else from P(e)."""
@@ -128,10 +186,11 @@ class _Run:
             return a if a > 1e-12 else None
         return None
 
-    def stats(self, backend: str, wall: float = 0.0) -> SamplingStats:
+    def stats(self, backend: str, wall: float = 0.0, sim: float = 0.0) -> SamplingStats:
         return SamplingStats(
             queries=self.queries, accepted=self.n_acc, shots=self.shots, grover_iterations=self.iters,
             sampler_jobs=self.jobs, circuits=self.pubs, wall_s=wall, k_histogram=self.hist, backend=backend,
+            simulation_s=min(sim, wall),
         )
 
     def result(self) -> np.ndarray:
@@ -140,8 +199,9 @@ class _Run:
 
 
 def _check_possible(q: BeliefQuery) -> None:
-    if q.p_exact == 0.0 or structurally_impossible(q.ddn, q.action, q.ddn.observation_values(q.observation)):
-        raise ImpossibleEvidence(f"{q.label}: the observation has probability 0; no circuit was run")
+    """Structure (a zero CPT column) plus, where dense, one dot product; no inference."""
+    if structurally_impossible(q.ddn, q.action, q.ddn.observation_values(q.observation)) or q.p_dense == 0.0:
+        raise impossible_evidence(q.ddn, q.action, q.observation, "; no circuit was run")
 
 
 def _counts(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -152,12 +212,13 @@ def _counts(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 class _Item:
-    """A query's attempts in one round: Grover powers ``k`` (one per attempt)."""
+    """A query's attempts in one round: Grover powers ``k`` (one per attempt); ``ahead`` > 0: each
+    slot of ``idx`` has ``ahead`` consecutive attempts (``k`` is slot-major)."""
 
-    __slots__ = ("k", "idx", "stream", "cost")
+    __slots__ = ("k", "idx", "stream", "cost", "ahead")
 
-    def __init__(self, k: np.ndarray, idx: np.ndarray | None, stream: bool):
-        self.k, self.idx, self.stream = k, idx, stream
+    def __init__(self, k: np.ndarray, idx: np.ndarray | None, stream: bool, ahead: int = 0):
+        self.k, self.idx, self.stream, self.ahead = k, idx, stream, ahead
         self.cost = int((2 * k + 1).sum())
 
 
@@ -206,6 +267,62 @@ def _plan_slots(r: _Run, sched, gen) -> _Item | None:
         if idx.size == 0:
             return None
     return _Item(k, idx, False)
+
+
+_MAX_AHEAD = 64  # attempts per sample in one look-ahead round
+
+
+def _ahead_depth(r: _Run, pending: int) -> int:
+    """Attempts per pending sample this round: enough that all finish with probability ~7/8 when
+    P(e) is estimated (each attempt accepts with at least about P(e)), else doubling per round."""
+    p = r.p_hint
+    if p and 0 < p < 1:
+        d = math.ceil(math.log(1 / (8 * pending)) / math.log1p(-p))
+    elif p:
+        d = 1
+    else:
+        d = 2 ** min(r.ahead_rounds, 6)
+    return int(min(max(d, 1), _MAX_AHEAD))
+
+
+def _plan_ahead(r: _Run, sched, gen) -> _Item | None:
+    """Look-ahead attempts (accepted mode, schedules with ``draw_ahead``); None to plan slot-wise."""
+    if r.q.accepted is None:
+        return None
+    idx = np.flatnonzero(r.active)
+    if idx.size == 0:
+        return None
+    idx = idx[: sched.concurrency(r.state, idx.size)]
+    d = _ahead_depth(r, idx.size)
+    # never look past the growth an exponential search needs: m ~ 3/sqrt(P(e)) with an estimate,
+    # else twice the rounds' doubling; deeper attempts would add circuits that are never reached
+    m_cap = 3.0 / math.sqrt(r.p_hint) if r.p_hint else 2.0 ** (min(r.ahead_rounds, 9) + 1)
+    d = min(d, sched.ahead_limit(r.state, idx, m_cap))
+    if d < 2:
+        return None
+    k = sched.draw_ahead(r.state, idx, d, gen)
+    if k is None:
+        return None
+    item = _Item(k.reshape(-1), idx, False, ahead=d)
+    if r.queries + item.cost > r.max_queries:
+        return None  # near the cap, attempts go one at a time so the cap is exact
+    r.ahead_rounds += 1
+    return item
+
+
+def _finish_ahead(r: _Run, sched, item: _Item, success: np.ndarray, vals: np.ndarray) -> None:
+    d = item.ahead
+    succ = success.reshape(-1, d)
+    hit = succ.any(axis=1)
+    first = np.where(hit, succ.argmax(axis=1), d - 1)  # index of the last attempt that counts
+    used = np.arange(d)[None, :] <= first[:, None]
+    _charge(r, item.k.reshape(-1, d)[used])
+    if hit.any():
+        rows = np.flatnonzero(hit)
+        r.samples.append(vals.reshape(-1, d, vals.shape[1])[rows, first[rows]])
+        r.n_acc += int(rows.size)
+    sched.update_ahead(r.state, item.idx, np.where(hit, first, d), hit)
+    r.active[item.idx[hit]] = False
 
 
 def _charge(r: _Run, k: np.ndarray) -> None:
@@ -260,38 +377,46 @@ def sample_many(
     opt: int = 1,
     threads: int | None = None,
     return_info: bool = False,
-):
+    cache: Any = None,
+) -> SampleBatch:
     """Quantum rejection sampling of all ``queries`` in one batched set of rounds.
 
-    Returns a list of ``(samples, stats)`` per query, samples ``(n, len(ddn.next_states))`` in
-    ``ddn.next_states`` order (with ``return_info=True``: ``(list, CallInfo)``).
+    Returns a :class:`SampleBatch`: one ``(samples, stats)`` :class:`QueryResult` per query,
+    samples ``(n, len(ddn.next_states))`` in ``ddn.next_states`` order, and ``.info`` (a
+    :class:`CallInfo`); ``return_info=True`` (the older form) returns ``(batch, batch.info)``.
     ``schedule``: "exponential", "warm", "optimal", an int k, or a Schedule. ``backend``: "aer",
-    "ideal", "statevector" or any ``BaseSamplerV2``; ``target``/``opt`` choose the transpilation
-    (default basis cx, rz, sx, x); ``threads`` caps Aer's threads. ``max_queries`` caps each query;
+    "ideal", "statevector", any ``BaseSamplerV2`` or an :class:`~qbrl.quantum.backends.Executor`
+    (built once by :func:`~qbrl.quantum.backends.make_executor`; ``target``/``opt``/``threads``/
+    ``cache`` only apply when a name or sampler is given). ``max_queries`` caps each query;
     reaching it raises :class:`qbrl.BudgetExhausted` with that query's stats and samples so far.
-    Impossible evidence known exactly raises :class:`qbrl.ImpossibleEvidence` before any circuit.
+    Impossible evidence known by structure (or by the dense P(o | s, a)) raises
+    :class:`qbrl.ImpossibleEvidence` before any circuit.
     """
     t0 = time.perf_counter()
     queries = list(queries)
+    if int(max_queries) != max_queries or max_queries < 1:
+        raise ValueError(f"max_queries must be a positive int, got {max_queries!r}")
     for q in queries:
         if not isinstance(q, BeliefQuery):
             raise TypeError(f"sample_many takes BeliefQuery objects, got {type(q).__name__}")
         _check_possible(q)
         if q.budget is not None and q.budget > max_queries:
             raise ValueError(f"{q.label}: budget={q.budget} exceeds max_queries={max_queries}")
-    if int(max_queries) != max_queries or max_queries < 1:
-        raise ValueError(f"max_queries must be a positive int, got {max_queries!r}")
     sched = make_schedule(schedule)
     gen = as_generator(rng)
     sched_gen, exec_gen = gen.spawn(2)
-    executor = make_executor(backend, exec_gen, target=target, opt=opt, threads=threads)
+    executor = make_executor(backend, target=target, opt=opt, threads=threads, cache=cache)
+    executor.prepare(queries)
+    ahead = bool(getattr(executor, "lookahead", False))
     runs = [_Run(q, sched, max_queries) for q in queries]
     rounds = pubs_total = 0
+    sim_s = 0.0
     while True:
         groups: dict[tuple, Group] = {}
         plan = []
         for r in runs:
-            item = _plan_stream(r, sched) or _plan_slots(r, sched, sched_gen)
+            item = _plan_stream(r, sched) or (_plan_ahead(r, sched, sched_gen) if ahead else None) \
+                or _plan_slots(r, sched, sched_gen)
             if item is None:
                 continue
             if r.queries + item.cost > r.max_queries:
@@ -308,17 +433,20 @@ def sample_many(
                 groups[key].shots += int(c)
         if not plan:
             break
-        # one PUB per (template, k, belief) with shots = attempts in the group; one job per round
+        # one group per (template, k, belief); circuit executors run one circuit per (template, k)
+        # with the beliefs as parameter sets; one job per round
         keys = list(groups)
-        outcomes = dict(zip(keys, executor.run([groups[key] for key in keys])))
+        results, job = executor.run([groups[key] for key in keys], exec_gen)
+        outcomes = dict(zip(keys, results))
         rounds += 1
-        pubs_total += len(keys)
+        pubs_total += job.pubs
+        sim_s += job.simulation_s
         offsets = dict.fromkeys(keys, 0)
         for r, item in plan:
             success = np.zeros(item.k.size, dtype=bool)
             vals = np.zeros((item.k.size, len(r.q.ddn.next_states)), dtype=np.int64)
             ks = _counts(item.k)[0]
-            for kv in ks.tolist():  # hand the attempts the next unused shots of their PUB
+            for kv in ks.tolist():  # hand the attempts the next unused shots of their group
                 key = (id(r.q.ddn), r.q.action, r.q.observation, kv, r.key)
                 pos = np.flatnonzero(item.k == kv)
                 acc, v = outcomes[key]
@@ -330,14 +458,18 @@ def sample_many(
             r.pubs += ks.size
             if item.stream:
                 _finish_stream(r, sched, item, success, vals)
+            elif item.ahead:
+                _finish_ahead(r, sched, item, success, vals)
             else:
                 _finish_slots(r, sched, item, success, vals)
     wall = time.perf_counter() - t0
     total_q = sum(r.queries for r in runs) or 1
-    out = [(r.result(), r.stats(executor.label, wall * r.queries / total_q)) for r in runs]
+    out = tuple(QueryResult(r.result(), r.stats(executor.label, wall * r.queries / total_q, sim_s * r.queries / total_q))
+                for r in runs)
+    batch = SampleBatch(out, CallInfo(rounds=rounds, jobs=rounds, pubs=pubs_total, wall_s=wall, simulation_s=sim_s))
     if return_info:
-        return out, CallInfo(rounds=rounds, jobs=rounds, pubs=pubs_total, wall_s=wall)
-    return out
+        return batch, batch.info
+    return batch
 
 
 def rejection_sample(

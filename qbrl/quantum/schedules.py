@@ -28,27 +28,80 @@ import numpy as np
 
 from .costs import acceptance_probability, optimal_k
 
-__all__ = ["Schedule", "Exponential", "Warm", "Optimal", "Fixed", "make_schedule", "DEFAULT_P_FLOOR"]
+__all__ = [
+    "Schedule", "Exponential", "Warm", "Optimal", "Fixed", "make_schedule", "DEFAULT_P_FLOOR",
+    "ExponentialState", "WarmState", "OptimalState", "FixedState",
+]
 
 DEFAULT_P_FLOOR = 1e-6  # m is capped at sqrt(1/p_floor) = 1000
 
 
+@dataclass
+class ExponentialState:
+    """Per-slot growth factors ``m`` of one query (``(n_slots,)``)."""
+
+    m: np.ndarray
+
+
+@dataclass
+class WarmState:
+    """The growth factor ``m`` shared by a query's samples; ``warm`` once one was accepted."""
+
+    m: float = 1.0
+    warm: bool = False
+
+
+@dataclass
+class OptimalState:
+    """k* and its predicted acceptance ``acc``; stream attempts/hits seen; ``lost`` once the
+    estimate was refuted (then ``m`` holds the exponential fallback's per-slot state)."""
+
+    k: int
+    acc: float | None
+    lost: bool
+    m: np.ndarray
+    tries: int = 0
+    hits: int = 0
+
+
+@dataclass
+class FixedState:
+    """Fixed k keeps no state."""
+
+
 class Schedule:
-    """Base class. ``start(n, p_hint)`` returns a state; ``draw`` and ``update`` act on slot indices."""
+    """Base class. ``start(n, p_hint)`` returns a state (a small dataclass); ``draw`` and
+    ``update`` act on slot indices."""
 
     name = "schedule"
 
-    def start(self, n_slots: int, p_hint: float | None) -> dict:
+    def start(self, n_slots: int, p_hint: float | None):
         raise NotImplementedError
 
-    def draw(self, state: dict, idx: np.ndarray, gen: np.random.Generator) -> np.ndarray:
+    def draw(self, state, idx: np.ndarray, gen: np.random.Generator) -> np.ndarray:
         raise NotImplementedError
 
-    def concurrency(self, state: dict, pending: int) -> int:
+    def draw_ahead(self, state, idx: np.ndarray, depth: int, gen: np.random.Generator) -> np.ndarray | None:
+        """``(idx.size, depth)`` Grover powers of each slot's next ``depth`` attempts, drawn as if
+        every earlier one failed, or ``None`` if the schedule cannot look ahead. Running them in
+        one round and keeping each slot's attempts up to its first success is the same law as
+        running them one round each (shots are independent)."""
+        return None
+
+    def update_ahead(self, state, idx: np.ndarray, failures: np.ndarray, success: np.ndarray) -> None:
+        """Record that slot ``idx[i]`` failed ``failures[i]`` attempts and then succeeded (or not)."""
+        raise NotImplementedError
+
+    def ahead_limit(self, state, idx: np.ndarray, m_cap: float) -> int:
+        """The most attempts to look ahead before some slot's growth factor would pass ``m_cap``
+        (at least 1): deep attempts are almost never reached, but each new k is a new circuit."""
+        return 1
+
+    def concurrency(self, state, pending: int) -> int:
         """How many of a query's pending slots attempt this round (default: all)."""
         return pending
 
-    def stream_k(self, state: dict) -> int | None:
+    def stream_k(self, state) -> int | None:
         """A k shared by every attempt of the query now, or None if k adapts per slot.
 
         A query whose schedule returns a k runs as a *stream*: its attempts are i.i.d., so one
@@ -56,10 +109,10 @@ class Schedule:
         """
         return None
 
-    def update_stream(self, state: dict, attempts: int, successes: int) -> None:
+    def update_stream(self, state, attempts: int, successes: int) -> None:
         """Record a stream round's outcome."""
 
-    def update(self, state: dict, idx: np.ndarray, k: np.ndarray, success: np.ndarray) -> None:
+    def update(self, state, idx: np.ndarray, k: np.ndarray, success: np.ndarray) -> None:
         """Record the outcomes of the slots ``idx``; a succeeded slot starts a new sample."""
         raise NotImplementedError
 
@@ -87,14 +140,29 @@ class Exponential(Schedule):
         return math.sqrt(1 / self.p_floor)
 
     def start(self, n_slots, p_hint):
-        return {"m": np.ones(n_slots)}
+        return ExponentialState(np.ones(n_slots))
 
     def draw(self, state, idx, gen):
-        return _uniform_k(state["m"][idx], gen)
+        return _uniform_k(state.m[idx], gen)
 
     def update(self, state, idx, k, success):
-        m = state["m"]
+        m = state.m
         m[idx] = np.where(success, 1.0, np.minimum(self.lam * m[idx], self.m_max))
+
+    def draw_ahead(self, state, idx, depth, gen):
+        m = state.m[idx][:, None] * self.lam ** np.arange(depth)[None, :]
+        return _uniform_k(np.minimum(m, self.m_max), gen)
+
+    def ahead_limit(self, state, idx, m_cap):
+        m = float(state.m[idx].max()) if len(idx) else 1.0
+        if m_cap <= m:
+            return 1
+        return 1 + int(math.floor(math.log(m_cap / m) / math.log(self.lam)))
+
+    def update_ahead(self, state, idx, failures, success):
+        m = state.m
+        grown = np.minimum(m[idx] * self.lam ** failures.astype(float), self.m_max)
+        m[idx] = np.where(success, 1.0, grown)
 
 
 @dataclass(frozen=True)
@@ -105,23 +173,29 @@ class Warm(Exponential):
     name = "warm"
 
     def start(self, n_slots, p_hint):
-        return {"m": 1.0, "warm": False}
+        return WarmState()
 
     def concurrency(self, state, pending):
         # until the first acceptance, one slot searches alone (warming up in parallel would pay
         # the growth phase once per slot); then every pending slot shares the warmed-up m
-        return pending if state["warm"] else min(pending, 1)
+        return pending if state.warm else min(pending, 1)
 
     def draw(self, state, idx, gen):
-        return _uniform_k(np.full(len(idx), state["m"]), gen)
+        return _uniform_k(np.full(len(idx), state.m), gen)
+
+    def draw_ahead(self, state, idx, depth, gen):
+        return None  # m adapts to each round's success fraction: no look-ahead
+
+    def ahead_limit(self, state, idx, m_cap):
+        return 1
 
     def update(self, state, idx, k, success):
         if len(idx) == 0:
             return
-        state["warm"] = state["warm"] or bool(np.any(success))
+        state.warm = state.warm or bool(np.any(success))
         frac = float(np.mean(success))
-        m = state["m"]
-        state["m"] = min(self.lam * m, self.m_max) if frac < self.target else max(1.0, m / self.lam)
+        m = state.m
+        state.m = min(self.lam * m, self.m_max) if frac < self.target else max(1.0, m / self.lam)
 
 
 @dataclass(frozen=True)
@@ -141,31 +215,37 @@ class Optimal(Schedule):
 
     def start(self, n_slots, p_hint):
         p = self.p_estimate if self.p_estimate is not None else p_hint
-        state = {"m": np.ones(n_slots), "tries": 0, "hits": 0}
-        if p is None or not p > 0:
-            state.update(k=0, acc=None, lost=True)  # nothing to go on: exponential search
-        else:
-            p = min(float(p), 1.0)
-            k = optimal_k(p)
-            state.update(k=k, acc=float(acceptance_probability(k, p)), lost=False)
-        return state
+        if p is None or not p > 0:  # nothing to go on: exponential search
+            return OptimalState(k=0, acc=None, lost=True, m=np.ones(n_slots))
+        p = min(float(p), 1.0)
+        k = optimal_k(p)
+        return OptimalState(k=k, acc=float(acceptance_probability(k, p)), lost=False, m=np.ones(n_slots))
 
     def stream_k(self, state):
-        return None if state["lost"] else state["k"]
+        return None if state.lost else state.k
 
     def update_stream(self, state, attempts, successes):
-        state["tries"] += attempts
-        state["hits"] += successes
-        n, acc = state["tries"], state["acc"]
-        rate = state["hits"] / n if n else 1.0
+        state.tries += attempts
+        state.hits += successes
+        n, acc = state.tries, state.acc
+        rate = state.hits / n if n else 1.0
         if n and rate < acc and n * _kl(rate, acc) > -math.log(self.fallback_alpha):
-            state["lost"] = True
+            state.lost = True
 
     def draw(self, state, idx, gen):
         return self.fallback.draw(state, idx, gen)
 
+    def draw_ahead(self, state, idx, depth, gen):
+        return self.fallback.draw_ahead(state, idx, depth, gen)
+
     def update(self, state, idx, k, success):
         self.fallback.update(state, idx, k, success)
+
+    def update_ahead(self, state, idx, failures, success):
+        self.fallback.update_ahead(state, idx, failures, success)
+
+    def ahead_limit(self, state, idx, m_cap):
+        return self.fallback.ahead_limit(state, idx, m_cap)
 
 
 def _kl(a: float, b: float) -> float:
@@ -190,7 +270,7 @@ class Fixed(Schedule):
             raise ValueError(f"fixed k must be a non-negative int, got {self.k!r}")
 
     def start(self, n_slots, p_hint):
-        return {}
+        return FixedState()
 
     def stream_k(self, state):
         return int(self.k)
