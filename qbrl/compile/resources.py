@@ -94,6 +94,24 @@ class Resources:
         return out
 
     @classmethod
+    def weighted_sum(cls, terms) -> Resources:
+        """Σ n_i · r_i over ``(n_i, r_i)`` pairs in one pass (the same value as chaining ``+``)."""
+        ops: dict[str, int] = {}
+        size = cx = depth = depth2 = qubits = 0
+        for n, r in terms:
+            n = int(n)
+            if n <= 0:
+                continue
+            for k, v in r.ops.items():
+                ops[k] = ops.get(k, 0) + n * v
+            size += n * r.size
+            cx += n * r.cx
+            depth += n * r.depth
+            depth2 += n * r.two_qubit_depth
+            qubits = max(qubits, r.qubits)
+        return cls(ops, size, cx, depth, depth2, qubits)
+
+    @classmethod
     def zero(cls) -> Resources:
         """The empty record (the neutral element of ``+``)."""
         return cls()

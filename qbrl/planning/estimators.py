@@ -308,15 +308,14 @@ class QuantumRejection:
 
     def _gates(self, ddn, hist) -> Any:
         """Σ over templates and k of shots(k) · resources(B·G^k), composed (no circuit built)."""
-        from ..compile import belief_update_template
+        from ..compile import Resources, belief_update_template
 
         cache = getattr(self.executor, "cache", None)
-        total = empty_resources()
+        terms = []
         for (a, o), h in hist.items():
             tpl = belief_update_template(ddn, a, o, cache=cache)
-            for k, shots in sorted(h.items()):
-                total = total + shots * tpl.amplified_resources(k)
-        return total
+            terms.extend((shots, tpl.amplified_resources(k)) for k, shots in sorted(h.items()))
+        return Resources.weighted_sum(terms)
 
     def describe(self) -> dict:
         return {"belief": self.name, "backend": getattr(self.executor, "label", type(self.executor).__name__),

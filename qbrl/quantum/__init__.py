@@ -68,7 +68,5 @@ def executed_resources(query: BeliefQuery, stats: SamplingStats, *, target: Any 
     ideal backend this is what the same shots cost on circuits (nothing was executed).
     """
     tpl = belief_update_template(query.ddn, query.action, query.observation, cache=cache)
-    total = Resources.zero()
-    for k, shots in stats.k_histogram:
-        total = total + shots * tpl.amplified_resources(k, target=target, opt=opt)
-    return total
+    return Resources.weighted_sum((shots, tpl.amplified_resources(k, target=target, opt=opt))
+                                  for k, shots in stats.k_histogram)

@@ -95,6 +95,8 @@ class IdealExecutor:
 
     def __init__(self) -> None:
         self._law: dict = {}
+        self._acc: dict = {}
+        self._cdf: dict = {}
 
     def prepare(self, queries: list) -> None:
         """Exact P(e) and posterior of every distinct (belief, action, observation), vectorised."""
@@ -123,19 +125,36 @@ class IdealExecutor:
         return self._law[(id(q.ddn), q.action, q.observation, q.belief_key)][0]
 
     def run(self, groups, gen):
+        # Draws exactly what ``gen.random(shots) < sin²((2k+1)θ)`` then ``gen.choice(S, n, p=post)``
+        # draw, in that order (choice with p is a search of its normalised CDF for uniforms), with
+        # the CDF and the acceptance probabilities computed once per law.
         out = []
         for g in groups:
             q = g.query
             key = (id(q.ddn), q.action, q.observation, g.belief_key)
-            if key not in self._law:
+            law = self._law.get(key)
+            if law is None:
                 self.prepare([q])
-            p, post = self._law[key]
-            accept = gen.random(g.shots) < acceptance_probability(g.k, p)
-            values = np.zeros((g.shots, len(q.ddn.next_states)), dtype=np.int64)
-            n = int(accept.sum())
+                law = self._law[key]
+            p, post = law[0], law[1]
+            acc = self._acc.get((p, g.k))
+            if acc is None:
+                acc = self._acc[(p, g.k)] = float(acceptance_probability(g.k, p))
+            accept = gen.random(g.shots) < acc
+            shape = q.ddn.state_shape
+            values = np.zeros((g.shots, len(shape)), dtype=np.int64)
+            n = int(np.count_nonzero(accept))
             if n:
-                joint = gen.choice(post.size, size=n, p=post)
-                values[accept] = np.stack(np.unravel_index(joint, q.ddn.state_shape), axis=1)
+                cdf = self._cdf.get(key)
+                if cdf is None:
+                    cdf = post.cumsum()
+                    cdf /= cdf[-1]
+                    self._cdf[key] = cdf
+                joint = cdf.searchsorted(gen.random(n), side="right")
+                if len(shape) == 1:
+                    values[accept, 0] = joint
+                else:
+                    values[accept] = np.stack(np.unravel_index(joint, shape), axis=1)
             out.append((accept, values))
         return out, JobInfo(pubs=len(groups))
 

@@ -215,11 +215,12 @@ class _Item:
     """A query's attempts in one round: Grover powers ``k`` (one per attempt); ``ahead`` > 0: each
     slot of ``idx`` has ``ahead`` consecutive attempts (``k`` is slot-major)."""
 
-    __slots__ = ("k", "idx", "stream", "cost", "ahead")
+    __slots__ = ("k", "idx", "stream", "cost", "ahead", "ks", "cs")
 
     def __init__(self, k: np.ndarray, idx: np.ndarray | None, stream: bool, ahead: int = 0):
         self.k, self.idx, self.stream, self.ahead = k, idx, stream, ahead
-        self.cost = int((2 * k + 1).sum())
+        self.ks, self.cs = _counts(k)  # distinct k and their attempts, computed once
+        self.cost = int(((2 * self.ks + 1) * self.cs).sum())
 
 
 _MAX_STREAM = 1 << 16  # attempts of one stream query in one round
@@ -228,8 +229,10 @@ _MAX_STREAM = 1 << 16  # attempts of one stream query in one round
 def _plan_stream(r: _Run, sched) -> _Item | None:
     """Attempts of a query whose schedule shares one k: many i.i.d. attempts per round."""
     sk = sched.stream_k(r.state)
+    if sk is None:
+        return None
     pending = int(r.active.sum())
-    if sk is None or pending == 0:
+    if pending == 0:
         return None
     cost = 2 * sk + 1
     if r.left is not None:
@@ -325,13 +328,15 @@ def _finish_ahead(r: _Run, sched, item: _Item, success: np.ndarray, vals: np.nda
     r.active[item.idx[hit]] = False
 
 
-def _charge(r: _Run, k: np.ndarray) -> None:
-    r.shots += k.size
-    r.iters += int(k.sum())
-    spent = int((2 * k + 1).sum())
+def _charge(r: _Run, k: np.ndarray, counts: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+    ks, cs = _counts(k) if counts is None else counts
+    r.shots += int(k.size)
+    iters = int((ks * cs).sum())
+    r.iters += iters
+    spent = 2 * iters + int(k.size)
     r.queries += spent
-    for kv, c in zip(*_counts(k)):
-        r.hist[int(kv)] = r.hist.get(int(kv), 0) + int(c)
+    for kv, c in zip(ks.tolist(), cs.tolist()):
+        r.hist[kv] = r.hist.get(kv, 0) + c
     if r.left is not None:
         r.left -= spent
         if r.left < 1:
@@ -357,7 +362,7 @@ def _finish_stream(r: _Run, sched, item: _Item, success: np.ndarray, vals: np.nd
 
 
 def _finish_slots(r: _Run, sched, item: _Item, success: np.ndarray, vals: np.ndarray) -> None:
-    _charge(r, item.k)
+    _charge(r, item.k, (item.ks, item.cs))
     if success.any():
         r.samples.append(vals[success])
         r.n_acc += int(success.sum())
@@ -426,11 +431,13 @@ def sample_many(
                     stats=r.stats(executor.label, time.perf_counter() - t0), samples=r.result(),
                 )
             plan.append((r, item))
-            for kv, c in zip(*_counts(item.k)):
-                key = (id(r.q.ddn), r.q.action, r.q.observation, int(kv), r.key)
-                if key not in groups:
-                    groups[key] = Group(r.q, int(kv), r.key, 0)
-                groups[key].shots += int(c)
+            base = (id(r.q.ddn), r.q.action, r.q.observation)
+            for kv, c in zip(item.ks.tolist(), item.cs.tolist()):
+                key = base + (kv, r.key)
+                g = groups.get(key)
+                if g is None:
+                    g = groups[key] = Group(r.q, kv, r.key, 0)
+                g.shots += c
         if not plan:
             break
         # one group per (template, k, belief); circuit executors run one circuit per (template, k)
@@ -443,19 +450,26 @@ def sample_many(
         sim_s += job.simulation_s
         offsets = dict.fromkeys(keys, 0)
         for r, item in plan:
-            success = np.zeros(item.k.size, dtype=bool)
-            vals = np.zeros((item.k.size, len(r.q.ddn.next_states)), dtype=np.int64)
-            ks = _counts(item.k)[0]
-            for kv in ks.tolist():  # hand the attempts the next unused shots of their group
-                key = (id(r.q.ddn), r.q.action, r.q.observation, kv, r.key)
-                pos = np.flatnonzero(item.k == kv)
+            base = (id(r.q.ddn), r.q.action, r.q.observation)
+            if item.ks.size == 1:  # one k: the attempts take the next shots of one group in order
+                key = base + (int(item.ks[0]), r.key)
                 acc, v = outcomes[key]
-                s = offsets[key]
-                offsets[key] = s + pos.size
-                success[pos] = acc[s : s + pos.size]
-                vals[pos] = v[s : s + pos.size]
+                s, n = offsets[key], item.k.size
+                offsets[key] = s + n
+                success, vals = acc[s : s + n], v[s : s + n]
+            else:
+                success = np.zeros(item.k.size, dtype=bool)
+                vals = np.zeros((item.k.size, len(r.q.ddn.next_states)), dtype=np.int64)
+                for kv in item.ks.tolist():  # hand the attempts the next unused shots of their group
+                    key = base + (kv, r.key)
+                    pos = np.flatnonzero(item.k == kv)
+                    acc, v = outcomes[key]
+                    s = offsets[key]
+                    offsets[key] = s + pos.size
+                    success[pos] = acc[s : s + pos.size]
+                    vals[pos] = v[s : s + pos.size]
             r.jobs += 1
-            r.pubs += ks.size
+            r.pubs += item.ks.size
             if item.stream:
                 _finish_stream(r, sched, item, success, vals)
             elif item.ahead:
