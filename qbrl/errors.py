@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["ModelError", "ImpossibleEvidence", "BudgetExhausted", "ParseError"]
+__all__ = ["ModelError", "ImpossibleEvidence", "BudgetExhausted", "ParseError", "LimitExceeded", "OutputError"]
 
 
 class ModelError(ValueError):
@@ -60,3 +60,20 @@ class ParseError(ValueError):
         self.line = line
         self.text = text
         self.expected = expected
+
+
+class LimitExceeded(ValueError):
+    """Work refused before it starts because it would pass a size limit (memory, circuit size,
+    Grover power, planning tree, query cap); the message names the quantity, its estimate, the
+    limit and the option that raises it.
+    """
+
+    def __init__(self, message: str, *, what: str = "", value: float | None = None,
+                 limit: float | None = None, option: str | None = None) -> None:
+        super().__init__(message)
+        self.what, self.value, self.limit, self.option = what, value, limit, option
+
+
+class OutputError(ValueError):
+    """An output path cannot be written (a directory, a missing parent, no permission, an
+    existing file without ``force``); checked before any work is done."""

@@ -24,6 +24,7 @@ import numpy as np
 from qiskit import ClassicalRegister, QuantumCircuit, QuantumRegister
 
 from ..exact import evidence_probability
+from ..guards import check_circuit_size, check_grover_power
 from ..model import DynamicDecisionNetwork
 from .layout import Layout
 from .oracles import amplification_operator, evidence_oracle, wants_ancilla, zero_reflection
@@ -220,6 +221,7 @@ class BeliefUpdateTemplate(QueryTemplate):
         if key not in self._circuits:
             base = tgt.basis_only() if tgt.routed else tgt
             b, g = self._piece("B", base, opt), self._piece("G", base, opt)
+            check_grover_power(k, instructions_per_iteration=len(g.data))  # guard: before composing
             body = QuantumCircuit(self.layout.num_qubits, name=f"BG^{k}")
             body.compose(b, inplace=True)
             for _ in range(k):
@@ -271,6 +273,7 @@ def belief_update_template(ddn: DynamicDecisionNetwork, action: Any, observation
     a, o = ddn.action_index(action), ddn.observation_index(observation)
     if ancilla is not None and not isinstance(ancilla, bool):
         raise ValueError(f"ancilla must be True, False or None, got {ancilla!r}")
+    check_circuit_size(ddn, ddn.next_states + ddn.observations)  # guard: before compiling
     return ddn.memo(("compile.belief_update", a, o, ancilla),
                     lambda: BeliefUpdateTemplate(ddn, a, o, ancilla=ancilla))
 

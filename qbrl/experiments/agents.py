@@ -112,17 +112,21 @@ def make_agent(
     max_queries: int = DEFAULT_MAX_QUERIES,
     name: str | None = None,
     threads: int | None = None,
+    memory_limit: Any = None,
+    max_tree_size: int | None = None,
 ) -> Agent:
     """An agent of ``kind`` (see the module docstring).
 
     ``samples`` is l (accepted samples per belief update); ``reward_samples`` (n) and
     ``observation_samples`` (m) default to ``samples``; 0 makes that estimator exact. ``threads``
-    caps Aer's threads for the quantum agent.
+    caps Aer's threads for the quantum agent, ``memory_limit`` its simulated statevector (bytes or
+    ``"16GiB"``); ``max_tree_size`` overrides the planner's tree-size limit.
     """
     if kind not in AGENT_KINDS:
         raise ValueError(f"unknown agent {kind!r}; choose from {AGENT_KINDS}")
+    tree = {} if max_tree_size is None else {"max_tree_size": max_tree_size}
     if kind == "exact":
-        planner = LookaheadPlanner(ddn, horizon, discount=discount)
+        planner = LookaheadPlanner(ddn, horizon, discount=discount, **tree)
         return Agent(name or "exact", kind, planner)
     n = samples if reward_samples is None else reward_samples
     m = samples if observation_samples is None else observation_samples
@@ -131,15 +135,16 @@ def make_agent(
             raise ValueError(f"{what} must be a {'positive' if what == 'samples' else 'non-negative'} int, got {v!r}")
     counts = {"reward": n or None, "observation": m or None, "belief": samples}
     common = dict(discount=discount, reward="direct" if n else "exact",
-                  observation="direct" if m else "exact", samples=counts, max_queries=max_queries)
+                  observation="direct" if m else "exact", samples=counts, max_queries=max_queries, **tree)
     if kind == "emulated":
         if budget is not None:
             raise ValueError("the emulated agent gets round(l · c_l/q_l) samples; it takes no query budget")
         planner = LookaheadPlanner(ddn, horizon, belief="classical", **common)
-        pilot = LookaheadPlanner(ddn, horizon, discount=discount)
+        pilot = LookaheadPlanner(ddn, horizon, discount=discount, **tree)
         return Agent(name or "emulated", kind, planner, base_samples=int(samples), pilot=pilot)
     belief = "classical" if kind == "classical" else "quantum"
-    extra = {"backend": backend, "schedule": schedule, "threads": threads} if kind == "quantum" else {}
+    extra = ({"backend": backend, "schedule": schedule, "threads": threads, "memory_limit": memory_limit}
+             if kind == "quantum" else {})
     planner = LookaheadPlanner(ddn, horizon, belief=belief, budget=budget, **common, **extra)
     return Agent(name or kind, kind, planner)
 

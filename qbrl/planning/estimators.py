@@ -189,7 +189,7 @@ def belief_updates(
     method: str, accepted: int | None = None, budgets: np.ndarray | None = None,
     p_estimates: np.ndarray | None = None, gen: np.random.Generator,
     backend: Any = "aer", schedule: Any = "exponential", max_queries: int = 10**7,
-    states: RowSampler | None = None, threads: int | None = None,
+    states: RowSampler | None = None, threads: int | None = None, memory_limit: Any = None,
 ) -> BeliefBatch:
     """τ(b_node, a, o) for each query ``(node[i], action[i], observation[i])`` in one batch.
 
@@ -221,7 +221,7 @@ def belief_updates(
         counts, spent, parts, gates = _quantum(
             ddn, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
             p_estimates=p_estimates, gen=gen, backend=backend, schedule=schedule, max_queries=max_queries,
-            threads=threads)
+            threads=threads, memory_limit=memory_limit)
     else:  # pragma: no cover - validated by the planner
         raise ValueError(f"unknown belief-update method {method!r}")
     got = counts.sum(axis=1)
@@ -342,7 +342,7 @@ def _rejection_generic(ddn, beliefs, node, action, observation, *, accepted, bud
 
 
 def _quantum(ddn, beliefs, node, action, observation, *, accepted, budgets, p_estimates, gen,
-             backend, schedule, max_queries, threads=None):
+             backend, schedule, max_queries, threads=None, memory_limit=None):
     from ..quantum import BeliefQuery, executed_resources, sample_many
 
     q, S = node.size, ddn.n_states
@@ -354,6 +354,8 @@ def _quantum(ddn, beliefs, node, action, observation, *, accepted, budgets, p_es
             accepted=accepted, budget=None if budgets is None else int(budgets[i]), p_estimate=p_hat,
         ))
     extra = {"threads": threads} if threads is not None else {}
+    if memory_limit is not None:
+        extra["memory_limit"] = memory_limit
     results = sample_many(queries, schedule=schedule, backend=backend, rng=gen, max_queries=max_queries, **extra)
     counts = np.zeros((q, S), dtype=np.int64)
     spent = np.zeros(q, dtype=np.int64)

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from ..guards import MAX_TREE_SIZE, check_tree_size
 from ..model import DynamicDecisionNetwork
 from ..rng import RngLike, as_generator
 from ..sampling import DEFAULT_MAX_QUERIES
@@ -104,6 +105,10 @@ class LookaheadPlanner:
     backend, schedule: passed to :func:`qbrl.quantum.sample_many`.
     max_queries: cap per belief update (:class:`qbrl.BudgetExhausted` beyond it).
     threads: cap on Aer's threads (``None``: 1 thread below 16 qubits, Aer's own choice above).
+    max_tree_size: :meth:`plan` refuses a tree of more than this many nodes, (|A|·|Ω|)^H
+        (:func:`qbrl.guards.check_tree_size`, default 10^6).
+    memory_limit: statevector memory cap of the simulated circuits (bytes or ``"16GiB"``; default
+        4 GiB, :func:`qbrl.guards.check_statevector_memory`).
     """
 
     def __init__(
@@ -121,6 +126,8 @@ class LookaheadPlanner:
         schedule: Any = "exponential",
         max_queries: int = DEFAULT_MAX_QUERIES,
         threads: int | None = None,
+        max_tree_size: int = MAX_TREE_SIZE,
+        memory_limit: Any = None,
     ) -> None:
         if not isinstance(ddn, DynamicDecisionNetwork):
             raise TypeError(f"ddn must be a DynamicDecisionNetwork, got {type(ddn).__name__}")
@@ -156,6 +163,8 @@ class LookaheadPlanner:
             _check_quantum(backend, schedule)
         self.backend, self.schedule = backend, schedule
         self.threads = None if threads is None else _count(threads, "threads")
+        self.max_tree_size = _count(max_tree_size, "max_tree_size")
+        self.memory_limit = memory_limit
 
     @staticmethod
     def _counts(samples: Any) -> dict[str, int]:
@@ -189,6 +198,7 @@ class LookaheadPlanner:
         """Build the tree from ``belief`` and return the decision (see the module docstring)."""
         t0 = time.perf_counter()
         ddn, gen = self.ddn, as_generator(rng)
+        check_tree_size(ddn.n_actions, ddn.n_observations, self.horizon, limit=self.max_tree_size)  # guard
         tables = dense_tables(ddn)
         beliefs = ddn.validate_belief(belief).reshape(1, -1)
         n, m = self.samples["reward"], self.samples["observation"]
@@ -221,7 +231,7 @@ class LookaheadPlanner:
                 accepted=None if self.budget is not None else self.samples["belief"],
                 budgets=self._budgets(p_branch), p_estimates=p_branch, gen=gen,
                 backend=self.backend, schedule=self.schedule, max_queries=self.max_queries, states=states,
-                threads=self.threads,
+                threads=self.threads, memory_limit=self.memory_limit,
             )
             batches.append(batch)
             child = np.full(p_hat.shape, -1, dtype=np.int64)
@@ -295,6 +305,7 @@ class LookaheadPlanner:
             method=self.belief, accepted=None if self.budget is not None else self.samples["belief"],
             budgets=None if p_arr is None else self._budgets(p_arr), p_estimates=p_arr, gen=gen,
             backend=self.backend, schedule=self.schedule, max_queries=self.max_queries, threads=self.threads,
+            memory_limit=self.memory_limit,
         )
         return BeliefUpdate(
             belief=batch.posteriors[0].reshape(ddn.state_shape), stats=batch.stats,

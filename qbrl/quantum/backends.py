@@ -17,6 +17,7 @@ import numpy as np
 from ..compile import belief_update_template
 from ..compile.template import bitarray_ints
 from ..exact import belief_update, evidence_probability
+from ..guards import check_belief_update_circuit, check_statevector_memory
 from ..rng import seed_int
 from .costs import acceptance_probability
 
@@ -77,9 +78,10 @@ class CircuitExecutor:
     needs_circuits = True
 
     def __init__(self, sampler, label: str, *, gen: np.random.Generator | None = None,
-                 target=None, opt: int = 1, threads: int | None = None):
+                 target=None, opt: int = 1, threads: int | None = None, memory_limit=None):
         self.sampler, self.label, self.gen, self.target, self.opt = sampler, label, gen, target, opt
         self.threads = threads
+        self.memory_limit = memory_limit  # bytes (or "16GiB"); None: qbrl.guards.MEMORY_LIMIT
         self._params: dict = {}
 
     def _shots(self, needed: list[int]) -> list[int]:
@@ -99,7 +101,7 @@ class CircuitExecutor:
         return [1 << (int(n) - 1).bit_length() if n > 1 else 1 for n in needed]
 
     def _template(self, q):
-
+        check_belief_update_circuit(q.ddn, memory_limit=self.memory_limit)  # guard: before compiling
         return belief_update_template(q.ddn, q.action, q.observation)
 
     def run(self, groups: list[Group]) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -121,6 +123,7 @@ class CircuitExecutor:
             # OpenMP overhead makes a job 10x slower. threads= overrides.
             wide = max(c.num_qubits for c, _, _ in pubs) >= SMALL_QUBITS
             run["max_parallel_threads"] = self.threads if self.threads else (0 if wide else 1)
+        check_statevector_memory(max(c.num_qubits for c, _, _ in pubs), limit=self.memory_limit)  # guard
         try:
             result = self.sampler.run(pubs).result()
         except Exception as exc:  # surface backend failures with the circuits named
@@ -134,7 +137,8 @@ class CircuitExecutor:
         return out
 
 
-def make_executor(backend, gen: np.random.Generator, *, target=None, opt: int = 1, threads: int | None = None):
+def make_executor(backend, gen: np.random.Generator, *, target=None, opt: int = 1, threads: int | None = None,
+                  memory_limit=None):
     """An executor for ``backend``: "aer", "ideal", "statevector", or a BaseSamplerV2 instance."""
     if isinstance(backend, (IdealExecutor, CircuitExecutor)):
         return backend
@@ -144,11 +148,12 @@ def make_executor(backend, gen: np.random.Generator, *, target=None, opt: int = 
         from qiskit_aer.primitives import SamplerV2
 
         tgt = list(AER_BASIS) if target is None else target
-        return CircuitExecutor(SamplerV2(), "aer", gen=gen, target=tgt, opt=opt, threads=threads)
+        return CircuitExecutor(SamplerV2(), "aer", gen=gen, target=tgt, opt=opt, threads=threads, memory_limit=memory_limit)
     if backend == "statevector":
         from qiskit.primitives import StatevectorSampler
 
-        return CircuitExecutor(StatevectorSampler(seed=gen.spawn(1)[0]), "statevector", target=target, opt=opt)
+        return CircuitExecutor(StatevectorSampler(seed=gen.spawn(1)[0]), "statevector", target=target, opt=opt,
+                               memory_limit=memory_limit)
     from qiskit.primitives import BaseSamplerV2, StatevectorSampler
     from qiskit_aer.primitives import SamplerV2 as AerSamplerV2
 
@@ -162,7 +167,8 @@ def make_executor(backend, gen: np.random.Generator, *, target=None, opt: int = 
                 "(qbrl then seeds every Aer job from rng=) or, for StatevectorSampler, a numpy Generator"
             )
         gen_aer = gen if isinstance(backend, AerSamplerV2) else None
-        return CircuitExecutor(backend, type(backend).__name__, gen=gen_aer, target=target, opt=opt, threads=threads)
+        return CircuitExecutor(backend, type(backend).__name__, gen=gen_aer, target=target, opt=opt, threads=threads,
+                               memory_limit=memory_limit)
     raise ValueError(
         f"unknown backend {backend!r}: use 'aer', 'ideal', 'statevector' or a qiskit BaseSamplerV2"
     )

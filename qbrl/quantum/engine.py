@@ -29,6 +29,7 @@ import numpy as np
 
 from ..errors import BudgetExhausted, ImpossibleEvidence
 from ..exact import evidence_probability, transition_kernel
+from ..guards import check_expected_queries
 from ..model import DynamicDecisionNetwork
 from ..rng import RngLike, as_generator
 from ..sampling import DEFAULT_MAX_QUERIES, structurally_impossible
@@ -260,6 +261,7 @@ def sample_many(
     opt: int = 1,
     threads: int | None = None,
     return_info: bool = False,
+    memory_limit: Any = None,
 ):
     """Quantum rejection sampling of all ``queries`` in one batched set of rounds.
 
@@ -268,7 +270,11 @@ def sample_many(
     ``schedule``: "exponential", "warm", "optimal", an int k, or a Schedule. ``backend``: "aer",
     "ideal", "statevector" or any ``BaseSamplerV2``; ``target``/``opt`` choose the transpilation
     (default basis cx, rz, sx, x); ``threads`` caps Aer's threads. ``max_queries`` caps each query;
-    reaching it raises :class:`qbrl.BudgetExhausted` with that query's stats and samples so far.
+    reaching it raises :class:`qbrl.BudgetExhausted` with that query's stats and samples so far; a
+    round that would pass it is never submitted, and a query whose exact P(e) makes even the best
+    schedule's expected cost pass it is refused before any job (:func:`qbrl.guards.check_expected_queries`).
+    ``memory_limit`` (bytes or ``"16GiB"``) caps the simulated statevector
+    (:func:`qbrl.guards.check_statevector_memory`, default 4 GiB).
     Impossible evidence known exactly raises :class:`qbrl.ImpossibleEvidence` before any circuit.
     """
     t0 = time.perf_counter()
@@ -284,8 +290,11 @@ def sample_many(
     sched = make_schedule(schedule)
     gen = as_generator(rng)
     sched_gen, exec_gen = gen.spawn(2)
-    executor = make_executor(backend, exec_gen, target=target, opt=opt, threads=threads)
+    executor = make_executor(backend, exec_gen, target=target, opt=opt, threads=threads, memory_limit=memory_limit)
     runs = [_Run(q, sched, max_queries) for q in queries]
+    for r in runs:  # guard: refuse at once what even the best schedule cannot do within max_queries
+        check_expected_queries(r.q.p_exact, r.q.accepted, max_queries, label=r.q.label,
+                               stats=r.stats(executor.label), samples=r.result())
     rounds = pubs_total = 0
     while True:
         groups: dict[tuple, Group] = {}
