@@ -1,16 +1,29 @@
-"""The ``qbrl`` command line: ``qbrl SUBCOMMAND ...``.
+"""The qbrl command line: qbrl SUBCOMMAND ...
 
-Each subcommand lives in its own module under :mod:`qbrl.commands` (imported only when used)
-with ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``.
+Each subcommand lives in its own module under :mod:`qbrl.commands` with ``HELP``,
+``add_arguments(parser)`` and ``run(args) -> int``; building the parser imports none of the
+heavy layers (no qiskit, no numpy), so ``qbrl --help`` answers at once. :func:`guarded` is the
+one error handler of every entry point (``qbrl``, ``scripts/inspect_circuits.py``,
+``scripts/reproduce_paper.py``):
+
+- input errors (qbrl's own errors, a bad value, a missing file, a refused size or output path):
+  one line ``PROG: error: MESSAGE`` on stderr, exit status 2;
+- Ctrl-C: one line saying what was kept and how to resume, exit status 130;
+- anything else is a bug: one line naming it, exit status 1 (``--traceback`` shows the trace).
 """
 
 from __future__ import annotations
 
 import argparse
+import difflib
 import importlib
 import sys
+from collections.abc import Callable
 
-__all__ = ["main", "COMMANDS"]
+__all__ = ["main", "COMMANDS", "build_parser", "guarded", "EXIT_USAGE", "EXIT_INTERRUPTED"]
+
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
 
 # subcommand -> module under qbrl.commands
 COMMANDS: dict[str, str] = {
@@ -20,6 +33,86 @@ COMMANDS: dict[str, str] = {
     "compare": "compare",
     "reproduce": "reproduce",
 }
+
+DESCRIPTION = ("qbrl: POMDPs as dynamic decision networks, planned with quantum rejection sampling on "
+               "Qiskit circuits (Aer or any SamplerV2). See README.md and docs/ for the full story.")
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
+
+
+def _input_errors() -> tuple[type[BaseException], ...]:
+    from .errors import (
+        BudgetExhausted,
+        ImpossibleEvidence,
+        LimitExceeded,
+        ModelError,
+        OutputError,
+        ParseError,
+    )
+
+    return (ModelError, ParseError, LimitExceeded, OutputError, ImpossibleEvidence, BudgetExhausted,
+            ValueError, KeyError, OSError)
+
+
+def _message(exc: BaseException) -> str:
+    if isinstance(exc, KeyError) and exc.args:
+        return str(exc.args[0])
+    if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
+        return f"{exc.filename}: {exc.strerror}"
+    text = " ".join(str(exc).split())  # one line, whatever the message held
+    return text or type(exc).__name__
+
+
+def guarded(prog: str, fn: Callable[[], int | None], *, on_interrupt: Callable[[], str] | None = None,
+            traceback: bool = False) -> int:
+    """Run ``fn()`` and map its outcome to an exit status (see the module docstring)."""
+    try:
+        return int(fn() or 0)
+    except KeyboardInterrupt:
+        note = ""
+        if on_interrupt is not None:
+            try:
+                note = on_interrupt()
+            except Exception:  # noqa: BLE001 - the note is best effort; the exit must be clean
+                note = ""
+        print(f"{prog}: interrupted" + (f"; {note}" if note else ""), file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except MemoryError:
+        if traceback:
+            raise
+        print(f"{prog}: error: out of memory; use a smaller problem or fewer samples", file=sys.stderr)
+        return EXIT_USAGE
+    except _input_errors() as exc:
+        if traceback:
+            raise
+        print(f"{prog}: error: {_message(exc)}", file=sys.stderr)
+        return EXIT_USAGE
+    except Exception as exc:  # a bug: still one line unless asked for the trace
+        if traceback:
+            raise
+        print(f"{prog}: internal error: {type(exc).__name__}: {_message(exc)} "
+              "(this is a bug in qbrl; rerun with --traceback for details)", file=sys.stderr)
+        return 1
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose unknown-flag error suggests the closest flag of this command."""
+
+    def unknown(self, extras: list[str]) -> None:
+        flags = [s for a in self._actions for s in a.option_strings]
+        hints = []
+        for x in extras:
+            if x.startswith("-"):
+                close = difflib.get_close_matches(x.split("=", 1)[0], flags, n=1)
+                if close:
+                    hints.append(f"{x} (did you mean {close[0]}?)")
+                    continue
+            hints.append(x)
+        self.error("unrecognized arguments: " + " ".join(hints))
 
 
 def _available() -> dict[str, object]:
@@ -34,24 +127,27 @@ def _available() -> dict[str, object]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="qbrl", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser = _Parser(prog="qbrl", description=DESCRIPTION)
+    parser.add_argument("--version", action="version", version=f"qbrl {_version()}")
+    parser.add_argument("--traceback", action="store_true", help="show the full Python traceback of an error")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
     for name, mod in _available().items():
         p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
         mod.add_arguments(p)
-        p.set_defaults(_run=mod.run)
+        p.set_defaults(_run=mod.run, _module=mod)
+    parser._subcommands = sub.choices  # type: ignore[attr-defined]
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status (so tests can call it)."""
     parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return int(args._run(args) or 0)
-    except (ValueError, KeyError, FileNotFoundError) as exc:  # input errors: one clear line, no traceback
-        print(f"qbrl {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    args, extras = parser.parse_known_args(argv)
+    if extras:
+        parser._subcommands[args.command].unknown(extras)  # exits 2 with that subcommand's usage
+    note = getattr(args._module, "on_interrupt", None)
+    return guarded(f"qbrl {args.command}", lambda: args._run(args),
+                   on_interrupt=(lambda: note(args)) if note else None, traceback=args.traceback)
 
 
 if __name__ == "__main__":  # pragma: no cover

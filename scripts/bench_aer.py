@@ -30,52 +30,17 @@ import time
 import numpy as np
 
 import qbrl
-from qbrl.problems.synthetic import evidence_chain
+from qbrl.experiments.cost_points import METHODS, chain, cost_points  # noqa: E402, F401 (kept names)
 from qbrl.quantum import (
     BeliefQuery,
-    Exponential,
-    Fixed,
-    Optimal,
-    Warm,
     cost_limit,
     rejection_sample,
     sample_many,
 )
 
-METHODS = {
-    "classical": lambda p: Fixed(0),
-    "exponential": lambda p: Exponential(),
-    "warm": lambda p: Warm(),
-    "optimal": lambda p: Optimal(p_estimate=p),
-}
 FULL_PS = (0.5, 0.3, 0.1, 0.03, 0.01, 0.003, 0.001)
 QUICK_PS = (0.5, 0.1, 0.01, 0.001)
 
-
-chain = evidence_chain  # S → S' → O with P(O=1) = p
-
-
-def cost_points(ps, accepted: int, rng: np.random.Generator, backend: str, log) -> list[dict]:
-    """Queries per accepted sample with its standard error, per (method, p), from ``reps`` runs."""
-    points = []
-    for p in ps:
-        d = chain(p)
-        for method, make in METHODS.items():
-            t0 = time.perf_counter()
-            # independent runs of `accepted` samples each: the spread between runs gives the s.e.
-            runs = [rejection_sample(d, [0.5, 0.5], 0, 1, accepted=accepted, schedule=make(p),
-                                     backend=backend, rng=rng)[1] for _ in range(4)]
-            per = np.array([s.queries / s.accepted for s in runs])
-            tot = sum(runs, start=qbrl.SamplingStats())
-            points.append({
-                "method": method, "p": p, "queries_per_accepted": tot.queries / tot.accepted,
-                "stderr": float(per.std(ddof=1) / math.sqrt(len(per))), "limit": cost_limit(p),
-                "accepted": tot.accepted, "shots": tot.shots, "jobs": tot.sampler_jobs,
-                "max_k": max(tot.k_counts), "wall_s": time.perf_counter() - t0,
-            })
-            log(f"  p={p:<6} {method:<12} {points[-1]['queries_per_accepted']:9.2f} queries/sample "
-                f"(C* {cost_limit(p):7.2f})  {points[-1]['wall_s']:.2f}s")
-    return points
 
 
 def fit_slopes(points, lo=1e-3, hi=0.1) -> dict:

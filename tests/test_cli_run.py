@@ -87,7 +87,6 @@ def test_compare_table_labels_the_emulation(capsys):
     (["run", "tiger", "--agent", "classical", "--horizon", "0"], "horizon"),
     (["run", "tiger", "--agent", "classical", "--steps", "-1"], "steps"),
     (["run", "no-such-problem", "--agent", "exact"], "unknown problem"),
-    (["run", "tiger", "--backend", "qpu"], "unknown quantum backend"),
 ])
 def test_bad_input_exits_2_with_one_line(capsys, argv, match):
     assert main(argv) == 2
@@ -102,10 +101,19 @@ def test_argparse_rejects_bad_flags(capsys):
     with pytest.raises(SystemExit):
         main(["run", "tiger", "--budget", "lots"])
     assert "budget" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:  # --backend lists its choices
+        main(["run", "tiger", "--backend", "qpu"])
+    assert exc.value.code == 2
+    assert "choose from 'aer', 'ideal', 'statevector'" in capsys.readouterr().err
+
+
+class _Terminal(io.StringIO):
+    def isatty(self):
+        return True
 
 
 def test_progress_bar():
-    stream = io.StringIO()
+    stream = _Terminal()
     bar = Progress("qbrl run", enabled=True, stream=stream, width=10)
     bar(1, 4)
     bar(4, 4)
@@ -114,6 +122,24 @@ def test_progress_bar():
     quiet = io.StringIO()
     Progress("x", enabled=False, stream=quiet)(1, 1)
     assert quiet.getvalue() == ""
+
+
+def test_progress_on_a_pipe_writes_plain_lines():
+    """Piped stderr (a log, CI) gets progress too: plain lines, no carriage returns, one at the end."""
+    pipe = io.StringIO()  # not a terminal
+    bar = Progress("qbrl run", stream=pipe, width=10, line_interval=0.0)
+    assert bar.enabled  # on by default, terminal or not
+    bar(1, 4)
+    bar(4, 4)
+    text = pipe.getvalue()
+    assert "\r" not in text and text.splitlines() == [
+        line for line in text.splitlines() if line.startswith("qbrl run [")]
+    assert "1/4 episodes" in text and text.endswith("4/4 episodes 0 s\n")
+    slow = io.StringIO()
+    bar = Progress("x", stream=slow, line_interval=60.0)
+    bar(1, 4)  # within the first minute: no line on a pipe ...
+    bar(4, 4)  # ... but always the final one
+    assert slow.getvalue().count("\n") == 1 and "4/4" in slow.getvalue()
 
 
 def test_progress_flag_writes_to_stderr(capsys):

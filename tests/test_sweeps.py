@@ -12,12 +12,15 @@ from qbrl.experiments.sweeps import (
     Sweep,
     SweepConfig,
     SweepProgress,
+    count_finished_runs,
     make_executor,
     read_rows,
     run_sweep,
+    sweep_rows,
 )
 
 RUN = SWEEP_COLUMNS.index("run")
+SEED = SWEEP_COLUMNS.index("seed")
 
 
 def tiny_sweep(seed: int = 3) -> Sweep:
@@ -106,14 +109,32 @@ def test_resume_after_interruption_gives_the_same_csv(tmp_path):
     assert again.done == 0 and again.skipped == 12 and path.read_bytes() == full
 
 
-def test_resume_refuses_a_foreign_file(tmp_path):
+def test_resume_keeps_the_runs_of_another_configuration(tmp_path):
+    """Issue 12: resuming into a file of another sweep never drops its finished runs."""
     path = tmp_path / "s.csv"
     run_sweep(Sweep((SweepConfig("tiger", "exact", steps=1),), runs=1), path, executor=SerialExecutor())
     other = Sweep((SweepConfig("tiger", "classical", steps=1),), runs=1)
-    with pytest.raises(ValueError, match="not in this sweep"):
-        run_sweep(other, path, executor=SerialExecutor())
-    res = run_sweep(other, path, executor=SerialExecutor(), resume=False)
+    res = run_sweep(other, path, executor=SerialExecutor())
+    assert res.done == 1 and res.kept == 1 and res.complete
+    rows = read_rows(path)
+    assert [r["agent"] for r in rows] == ["classical", "exact"]  # this sweep first, kept runs after
+    assert [r["agent"] for r in sweep_rows(rows, other)] == ["classical"]
+    assert count_finished_runs(path) == 2
+    res = run_sweep(other, path, executor=SerialExecutor(), resume=False)  # resume=False starts afresh
     assert res.done == 1 and {r["agent"] for r in read_rows(path)} == {"classical"}
+
+
+def test_resume_with_another_seed_keeps_the_finished_runs(tmp_path):
+    cfg = SweepConfig("tiger", "classical", steps=2)
+    path = tmp_path / "s.csv"
+    first = run_sweep(Sweep((cfg,), runs=2, seed=0), path, executor=SerialExecutor()).path.read_text()
+    res = run_sweep(Sweep((cfg,), runs=2, seed=1), path, executor=SerialExecutor())
+    assert res.done == 2 and res.kept == 2
+    rows = read_rows(path)
+    assert sorted({r["seed"] for r in rows}) == ["0", "1"] and len(rows) == 8
+    # the seed-0 rows are the ones written before, unchanged
+    before = first.splitlines()[1:]
+    assert [ln for ln in path.read_text().splitlines()[1:] if ln.split(",")[SEED] == "0"] == before
 
 
 def test_progress_bar():
@@ -123,16 +144,38 @@ def test_progress_bar():
     bar(4, 4)
     assert "4/4 runs" in buf.getvalue() and buf.getvalue().endswith("\n")
     quiet = io.StringIO()
-    SweepProgress(stream=quiet)(1, 2)  # not a terminal: draws nothing
+    SweepProgress(stream=quiet)(1, 2)  # not a terminal: a plain line every 5 s only, none yet
     assert quiet.getvalue() == ""
 
 
-def test_resume_with_fewer_runs_keeps_only_the_sweeps_runs(tmp_path):
+def test_resume_with_fewer_runs_keeps_the_extra_runs(tmp_path):
     cfg = SweepConfig("tiger", "classical", steps=2)
     path = tmp_path / "s.csv"
-    run_sweep(Sweep((cfg,), runs=3), path, executor=SerialExecutor())
+    three = run_sweep(Sweep((cfg,), runs=3), path, executor=SerialExecutor()).path.read_bytes()
     res = run_sweep(Sweep((cfg,), runs=2), path, executor=SerialExecutor())
-    assert res.done == 0 and res.skipped == 2
-    assert sorted({r["run"] for r in read_rows(path)}) == ["0", "1"]
+    assert res.done == 0 and res.skipped == 2 and res.kept == 1
+    assert sorted({r["run"] for r in read_rows(path)}) == ["0", "1", "2"]
+    assert path.read_bytes() == three  # nothing lost, same canonical order
     ref = run_sweep(Sweep((cfg,), runs=2), tmp_path / "ref.csv", executor=SerialExecutor()).path
-    assert path.read_bytes() == ref.read_bytes()
+    assert sweep_rows(read_rows(path), Sweep((cfg,), runs=2)) == read_rows(ref)
+
+
+def test_unreachable_dask_scheduler_fails_in_one_line_within_the_timeout():
+    pytest.importorskip("distributed")
+    import socket
+    import time
+
+    with socket.socket() as sock:  # a port nothing listens on
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match=rf"cannot reach the Dask scheduler tcp://127.0.0.1:{port} within 2 s"):
+        make_executor(f"tcp://127.0.0.1:{port}", timeout=2)
+    assert time.perf_counter() - t0 < 10
+
+
+def test_count_finished_runs_of_a_non_sweep_file(tmp_path):
+    bad = tmp_path / "x.csv"
+    bad.write_bytes(b"\xff\xfe garbage")
+    assert count_finished_runs(bad) == 0
+    assert count_finished_runs(tmp_path / "missing.csv") == 0

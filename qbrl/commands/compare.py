@@ -10,27 +10,35 @@ from __future__ import annotations
 
 import argparse
 
-from ..experiments import PROTOCOLS, protocol_agents, run_agents
-from ..problems import load
-from .run import Progress, add_common_arguments, agent_options, report
+from .run import AGENT_KINDS, Progress, add_common_arguments, agent_options, check_out, on_interrupt, report
 
 HELP = "compare agents (e.g. classical vs quantum) on common seeds under the samples/budget/emulated protocol"
 
-__all__ = ["HELP", "add_arguments", "run"]
+__all__ = ["HELP", "add_arguments", "run", "on_interrupt", "PROTOCOLS"]
+
+PROTOCOLS = ("samples", "budget", "emulated")  # as qbrl.experiments.PROTOCOLS (a test checks)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--agents", default="classical,quantum",
-                   help="comma-separated agent kinds: exact, classical, quantum, emulated (default classical,quantum)")
+                   help=f"comma-separated agent kinds: {', '.join(AGENT_KINDS)} (default classical,quantum)")
     p.add_argument("--protocol", default="samples", choices=PROTOCOLS,
                    help="samples (fixed effective samples), budget (fixed query budget) or emulated (default samples)")
     add_common_arguments(p, runs=10)
 
 
 def run(args: argparse.Namespace) -> int:
-    ddn = load(args.problem)
+    from ..experiments import protocol_agents, run_agents
+    from ..problems import load
+
+    check_out(args)
     kinds = [k.strip() for k in args.agents.split(",") if k.strip()]
-    agents = protocol_agents(args.protocol, kinds, ddn, budget=args.budget, **agent_options(args))
+    unknown = [k for k in kinds if k not in AGENT_KINDS]
+    if unknown or not kinds:
+        raise ValueError(f"--agents: unknown agent kind(s) {unknown or [args.agents]}; choose from {', '.join(AGENT_KINDS)}")
+    opts = agent_options(args)
+    ddn = load(args.problem)
+    agents = protocol_agents(args.protocol, kinds, ddn, budget=args.budget, **opts)
     results = run_agents(agents, runs=args.runs, steps=args.steps, seed=args.seed,
                          progress=Progress("qbrl compare", enabled=args.progress))
     return report("compare", args, ddn, agents, results, protocol=args.protocol)

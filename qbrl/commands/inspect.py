@@ -8,18 +8,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
-
-from ..compile.inspect import (
-    COMPONENTS,
-    bound_circuit,
-    format_report,
-    inspect_query,
-    resolve_target,
-    write_circuits,
-)
-from ..compile.template import belief_update_template
-from ..problems import load
 
 HELP = "compile a belief update (B, S_e, S_0, G, B·G^k) and print its gate counts; --write regenerates circuits/"
 
@@ -40,11 +28,32 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--draw", action="store_true", help="print a text drawing of B·G^k")
     p.add_argument("--png", metavar="FILE", help="draw B·G^k to a PNG (needs matplotlib and pylatexenc)")
     p.add_argument("--write", metavar="DIR", help="regenerate DIR (e.g. circuits/) for tiger, robot, gridworld")
+    p.add_argument("--force", action="store_true", help="replace existing --qasm / --png files")
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..guards import check_grover_power
+    from ..io import check_output_dir, check_output_file
+
     if args.k < 0:
         raise ValueError(f"--k must be >= 0, got {args.k}")
+    check_grover_power(args.k)  # before any compiling: --k 100000 is refused at once
+    for flag in ("qasm", "png"):
+        if getattr(args, flag):
+            check_output_file(getattr(args, flag), force=args.force, flag=f"--{flag}")
+    if args.write:
+        check_output_dir(args.write, flag="--write")
+    from ..compile.inspect import (
+        COMPONENTS,
+        bound_circuit,
+        format_report,
+        inspect_query,
+        resolve_target,
+        write_circuits,
+    )
+    from ..compile.template import belief_update_template
+    from ..problems import load
+
     if args.write:
         entries = write_circuits(args.write)
         print(f"wrote {len(entries)} circuits and manifest.json to {args.write}")
@@ -65,7 +74,9 @@ def run(args: argparse.Namespace) -> int:
         if args.qasm:
             from qiskit import qasm3
 
-            Path(args.qasm).write_text(qasm3.dumps(qc))
+            from ..io import write_text
+
+            write_text(args.qasm, qasm3.dumps(qc))
             print(f"wrote OpenQASM 3 of {COMPONENTS[-1].replace('^k', f'^{args.k}')} to {args.qasm}",
                   file=sys.stderr if args.json else sys.stdout)
         if args.draw:
@@ -76,6 +87,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _png(qc, path: str) -> None:
+    from ..io import atomic_write
+
     try:
         import matplotlib
 
@@ -83,7 +96,8 @@ def _png(qc, path: str) -> None:
         fig = qc.draw(output="mpl", fold=60)
     except ImportError as exc:  # MissingOptionalLibraryError is an ImportError
         raise ValueError(f"--png needs the plot extra: {exc}") from None
-    fig.savefig(path, dpi=80, bbox_inches="tight")
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=80, bbox_inches="tight")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -91,8 +105,6 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="inspect_circuits.py", description=HELP)
     add_arguments(parser)
     args = parser.parse_args(argv)
-    try:
-        return int(run(args) or 0)
-    except (ValueError, KeyError, FileNotFoundError) as exc:
-        print(f"inspect: error: {exc}", file=sys.stderr)
-        return 2
+    from ..cli import guarded
+
+    return guarded("inspect", lambda: run(args))

@@ -7,28 +7,26 @@ Prints a summary table (mean ± s.e.m. over runs) and optionally writes the tidy
 from __future__ import annotations
 
 import argparse
-import csv
 import json
+import math
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
-from ..experiments import (
-    AGENT_KINDS,
-    STEP_COLUMNS,
-    Agent,
-    Episode,
-    make_agent,
-    run_agents,
-    step_rows,
-    summarize,
-)
-from ..experiments.progress import Progress as _Progress
-from ..model import DynamicDecisionNetwork
-from ..problems import load
+if TYPE_CHECKING:  # the heavy layers are imported in run(), so --help stays fast
+    from ..experiments import Agent, Episode
+    from ..experiments.progress import Progress as _ProgressType
+    from ..model import DynamicDecisionNetwork
 
 HELP = "run one lookahead agent (exact, classical, quantum, emulated) on a hidden-state simulation"
 
 __all__ = ["HELP", "add_arguments", "run", "add_common_arguments", "agent_options", "Progress",
-           "report"]
+           "report", "write_csv", "check_out", "AGENT_KINDS", "BACKENDS", "SCHEDULES"]
+
+# the choices of the flags (tests check them against qbrl.experiments and qbrl.quantum)
+AGENT_KINDS = ("exact", "classical", "quantum", "emulated")
+BACKENDS = ("aer", "ideal", "statevector")
+SCHEDULES = ("exponential", "warm", "optimal")
+RESULTS_DOC = "docs/results.md"
 
 
 def _budget(text: str) -> int | str:
@@ -46,9 +44,10 @@ def _budget(text: str) -> int | str:
 def add_common_arguments(p: argparse.ArgumentParser, *, runs: int) -> None:
     """Flags shared by ``qbrl run`` and ``qbrl compare``."""
     p.add_argument("problem", help="bundled name (tiger, robot, gridworld), .pomdp path or random: spec")
-    p.add_argument("--backend", default="aer",
-                   help="quantum backend: aer (default), ideal (exact-distribution emulation of the circuits), statevector")
-    p.add_argument("--schedule", default="exponential", choices=["exponential", "warm", "optimal"],
+    p.add_argument("--backend", default="aer", choices=BACKENDS,
+                   help="quantum backend: aer (default; real circuits on Qiskit Aer), ideal (no circuit: the "
+                   "circuits' exact distribution), statevector")
+    p.add_argument("--schedule", default="exponential", choices=SCHEDULES,
                    help="Grover-power schedule of the quantum sampler (default exponential)")
     p.add_argument("--threads", type=int, default=None,
                    help="cap on Aer's threads (default: 1 below 16 qubits, Aer's own choice above)")
@@ -63,10 +62,16 @@ def add_common_arguments(p: argparse.ArgumentParser, *, runs: int) -> None:
     p.add_argument("--steps", type=int, default=50, help="steps per run (default 50)")
     p.add_argument("--runs", type=int, default=runs, help=f"independent runs (default {runs})")
     p.add_argument("--seed", type=int, default=0, help="seed: run r of every agent sees the same hidden-state stream")
-    p.add_argument("--out", default=None, metavar="FILE.csv", help="write the tidy per-step records as CSV")
+    p.add_argument("--out", default=None, metavar="FILE.csv",
+                   help="write the tidy per-step records as CSV (checked before any work; written atomically)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
+    p.add_argument("--memory-limit", default=None, metavar="SIZE",
+                   help="statevector memory a simulated circuit may take, e.g. 16GiB (default 4GiB)")
+    p.add_argument("--max-tree-size", type=int, default=None, metavar="N",
+                   help="largest lookahead tree (|A|·|Ω|)^H the planner accepts (default 1000000)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
-                   help="progress bar on stderr (default: when stderr is a terminal)")
+                   help="progress on stderr (default on: a bar on a terminal, a line every few seconds when piped)")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -83,22 +88,51 @@ def agent_options(args: argparse.Namespace) -> dict:
         raise ValueError(f"--steps must be >= 0, got {args.steps}")
     if args.seed < 0:
         raise ValueError(f"--seed must be >= 0, got {args.seed}")
-    return {
+    for flag in ("reward_samples", "observation_samples", "threads"):
+        v = getattr(args, flag, None)
+        if v is not None and (v < 0 or (flag == "threads" and v < 1)):
+            raise ValueError(f"--{flag.replace('_', '-')} must be >= {1 if flag == 'threads' else 0}, got {v}")
+    opts = {
         "horizon": args.horizon, "samples": args.samples, "backend": args.backend,
         "schedule": args.schedule, "reward_samples": args.reward_samples,
         "observation_samples": args.observation_samples, "threads": args.threads,
     }
+    if getattr(args, "memory_limit", None) is not None:
+        from ..guards import parse_bytes
+
+        opts["memory_limit"] = parse_bytes(args.memory_limit)
+    if getattr(args, "max_tree_size", None) is not None:
+        if args.max_tree_size < 1:
+            raise ValueError(f"--max-tree-size must be >= 1, got {args.max_tree_size}")
+        opts["max_tree_size"] = args.max_tree_size
+    return opts
 
 
-def Progress(label: str, **options) -> _Progress:  # noqa: N802 - kept name
+def check_out(args: argparse.Namespace) -> None:
+    """Refuse a bad ``--out`` before any work (a folder, a missing folder, no permission, an
+    existing file without ``--force``)."""
+    if args.out:
+        from ..io import check_output_file
+
+        check_output_file(args.out, force=getattr(args, "force", False))
+
+
+def Progress(label: str, **options) -> _ProgressType:  # noqa: N802 - kept name
     """The progress bar over episodes (see :class:`qbrl.experiments.progress.Progress`)."""
+    from ..experiments.progress import Progress as _Progress
+
     return _Progress(label, unit="episodes", interval=0.1, **options)
 
 
 def write_csv(path: str, ddn: DynamicDecisionNetwork, results: Mapping[str, Sequence[Episode]]) -> int:
-    """Write every step of every episode to ``path``; returns the number of rows."""
+    """Write every step of every episode to ``path`` atomically; returns the number of rows."""
+    import csv
+
+    from ..experiments import STEP_COLUMNS, step_rows
+    from ..io import atomic_write
+
     n = 0
-    with open(path, "w", newline="") as fh:
+    with atomic_write(path, newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(STEP_COLUMNS))
         w.writeheader()
         for eps in results.values():
@@ -112,6 +146,8 @@ def write_csv(path: str, ddn: DynamicDecisionNetwork, results: Mapping[str, Sequ
 def report(command: str, args: argparse.Namespace, ddn: DynamicDecisionNetwork, agents: Sequence[Agent],
            results: Mapping[str, Sequence[Episode]], *, protocol: str | None = None) -> int:
     """Summary table or JSON, plus the CSV; shared by ``run`` and ``compare``."""
+    from ..experiments import summarize
+
     summaries = summarize(results)
     if args.out:
         write_csv(args.out, ddn, results)
@@ -139,8 +175,10 @@ def report(command: str, args: argparse.Namespace, ddn: DynamicDecisionNetwork, 
     print("  ".join(c.ljust(w) for c, w in zip(cols, widths)))
     for r in rows:
         print("  ".join(x.ljust(w) for x, w in zip(r, widths)))
-    print("(mean ± s.e.m. over runs; cost ratio = classical queries per accepted belief sample / the agent's, "
-          "paired by run; c_l/q_l from exact probabilities of the agent's trees)")
+    import textwrap
+
+    for line in explain(args, results):
+        print(textwrap.fill(line, width=100, subsequent_indent="  "))
     if any(a.kind == "emulated" for a in agents):
         print("note: 'emulated' is the paper's emulation: the classical agent given round(l * c_l/q_l) samples; "
               "it runs no circuit")
@@ -149,9 +187,63 @@ def report(command: str, args: argparse.Namespace, ddn: DynamicDecisionNetwork, 
     return 0
 
 
+def paired_difference(results: Mapping[str, Sequence[Episode]], agent: str, reference: str) -> tuple[float, float, int]:
+    """Mean and s.e.m. of the per-run total-reward difference ``agent − reference`` (paired by run)."""
+    ref = {e.run: e.total_reward for e in results[reference]}
+    d = [e.total_reward - ref[e.run] for e in results[agent] if e.run in ref]
+    if not d:
+        return math.nan, math.nan, 0
+    mean = sum(d) / len(d)
+    if len(d) < 2:
+        return mean, math.nan, len(d)
+    var = sum((x - mean) ** 2 for x in d) / (len(d) - 1)
+    return mean, math.sqrt(var / len(d)), len(d)
+
+
+def explain(args: argparse.Namespace, results: Mapping[str, Sequence[Episode]]) -> list[str]:
+    """The lines under the table that make it readable for someone who read only the README."""
+    lines = [
+        f"H = {args.horizon}: lookahead depth of the planner; l = {args.samples}: accepted samples per belief update.",
+        "Table: mean ± s.e.m. over runs. cost ratio = the classical agent's belief-update queries per accepted sample "
+        "divided by this agent's, paired by run: the honest, measured ratio (every Grover iteration paid; "
+        "above 1 the quantum agent paid less, below 1 it paid more). c_l/q_l = the paper's ideal ratio from "
+        "exact probabilities of the agent's trees (no circuit overhead).",
+    ]
+    names = list(results)
+    ref = "classical" if "classical" in results else None
+    for name in names:
+        if ref is None or name == ref or not results[name]:
+            continue
+        mean, sem, n = paired_difference(results, name, ref)
+        if n == 0:
+            continue
+        if n < 2 or not math.isfinite(sem):
+            verdict = "one run: no error bar, so no verdict (use --runs 5 or more)"
+        elif abs(mean) <= 2 * sem:
+            verdict = "inside its error (|difference| <= 2 s.e.m.): no clear difference"
+        else:
+            verdict = f"outside its error (> 2 s.e.m.): {name} {'better' if mean > 0 else 'worse'}"
+        err = "" if not math.isfinite(sem) else f" ± {sem:.1f}"
+        lines.append(f"cum. reward {name} − {ref}: {mean:+.1f}{err} over {n} paired run(s); {verdict}.")
+    lines.append(f"Full results, on the paper's settings and real circuits: {RESULTS_DOC}.")
+    return lines
+
+
+def on_interrupt(args: argparse.Namespace) -> str:
+    """The line printed on Ctrl-C: nothing is written before the end, so the old --out is intact."""
+    if getattr(args, "out", None):
+        return f"nothing was written ({args.out} is unchanged); rerun the command to start again"
+    return "nothing was written; rerun the command to start again"
+
+
 def run(args: argparse.Namespace) -> int:
+    from ..experiments import make_agent, run_agents
+    from ..problems import load
+
+    check_out(args)
+    opts = agent_options(args)
     ddn = load(args.problem)
-    agent = make_agent(args.agent, ddn, budget=args.budget, **agent_options(args))
+    agent = make_agent(args.agent, ddn, budget=args.budget, **opts)
     results = run_agents([agent], runs=args.runs, steps=args.steps, seed=args.seed,
                          progress=Progress("qbrl run", enabled=args.progress))
     return report("run", args, ddn, [agent], results)

@@ -9,13 +9,6 @@ from __future__ import annotations
 import argparse
 import json
 
-import numpy as np
-
-from ..exact import belief_update, expected_reward
-from ..problems import load
-from ..rng import as_generator
-from ..sampling import direct_sample, sample_columns
-
 HELP = "exact belief tracking on a problem with a hidden state, one printed belief per step"
 
 
@@ -29,9 +22,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    ddn = load(args.problem)
+    import numpy as np
+
+    from ..exact import belief_update, expected_reward
+    from ..problems import load
+    from ..rng import as_generator
+    from ..sampling import direct_sample, sample_columns
+
     if args.steps < 0:
         raise ValueError(f"--steps must be >= 0, got {args.steps}")
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {args.seed}")
+    ddn = load(args.problem)
     actions = [ddn.action_index(a) for a in args.actions.split(",")] if args.actions else [0]
     gen = as_generator(args.seed)
     cols = {c: i for i, c in enumerate(sample_columns(ddn))}

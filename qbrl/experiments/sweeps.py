@@ -16,19 +16,24 @@ Output: one CSV row per step (:data:`SWEEP_COLUMNS`: the configuration's columns
 wall times), appended as runs finish and rewritten in canonical order (configuration, run, t)
 when the sweep completes, so equal seeds give byte-identical files. Per-run wall times go to a
 sidecar ``FILE.runs.csv``. An interrupted sweep resumes: finished runs are kept and skipped,
-incomplete ones (a run is written in one piece, but a kill can truncate it) are dropped and redone,
-as are runs the sweep no longer asks for (other seeds, run indices beyond ``runs``).
+incomplete ones (a run is written in one piece, but a kill can truncate it) are dropped and redone.
+Finished runs the sweep does not ask for (other seeds, run indices beyond ``runs``, other
+configurations) are never dropped: they stay in the file, after this sweep's rows
+(:attr:`SweepResult.kept` counts them); read this sweep's rows alone with :func:`sweep_rows`.
+Rewrites of the whole file are atomic (:mod:`qbrl.io`); appends during the run are flushed per run.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import csv
 import functools
 import hashlib
 import json
 import multiprocessing
 import os
+import signal
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -36,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io import atomic_write
 from ..problems import load
 from .agents import AGENT_KINDS, PROTOCOLS, protocol_agents
 from .environment import Environment
@@ -46,7 +52,10 @@ from .summary import STEP_COLUMNS, step_rows
 __all__ = [
     "SweepConfig", "Sweep", "SweepResult", "SWEEP_COLUMNS", "CONFIG_COLUMNS", "RUN_COLUMNS",
     "SerialExecutor", "make_executor", "run_task", "run_sweep", "read_rows", "SweepProgress",
+    "count_finished_runs", "sweep_rows", "DASK_TIMEOUT",
 ]
+
+DASK_TIMEOUT = 10.0  # seconds to wait for a Dask scheduler before giving up with one line
 
 CONFIG_COLUMNS = ("config_hash", "label", "problem", "agent", "backend", "protocol", "schedule",
                   "horizon", "samples", "budget", "reward_samples", "observation_samples", "steps", "seed")
@@ -186,15 +195,23 @@ class SerialExecutor(cf.Executor):
         return fut
 
 
-def make_executor(scheduler: str | None = None, *, workers: int | None = None) -> cf.Executor:
+def _ignore_sigint() -> None:
+    """Pool workers leave Ctrl-C to the parent, which stops them (no traceback from every worker)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def make_executor(scheduler: str | None = None, *, workers: int | None = None,
+                  timeout: float = DASK_TIMEOUT) -> cf.Executor:
     """``"serial"``, ``"process"``/``None`` (a process pool, ``workers`` = cores by default) or a
-    Dask scheduler address ``"tcp://HOST:PORT"`` (needs the ``distributed`` extra).
+    Dask scheduler address ``"tcp://HOST:PORT"`` (needs the ``distributed`` extra). A scheduler that
+    does not answer within ``timeout`` seconds (default :data:`DASK_TIMEOUT`) raises ``ValueError``.
 
     The caller owns the executor and must shut it down (``with make_executor(...) as ex:``).
     """
     if scheduler in (None, "process", "processes"):
         n = workers or os.cpu_count() or 1
-        return cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+        return cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
+                                      initializer=_ignore_sigint)
     if scheduler == "serial":
         return SerialExecutor()
     if isinstance(scheduler, str) and "://" in scheduler:
@@ -202,7 +219,14 @@ def make_executor(scheduler: str | None = None, *, workers: int | None = None) -
             from distributed import Client
         except ImportError as exc:  # pragma: no cover - depends on the environment
             raise ValueError("--scheduler needs dask.distributed: pip install 'qbrl[distributed]'") from exc
-        return _DaskExecutor(Client(scheduler))
+        try:
+            client = Client(scheduler, timeout=f"{float(timeout)}s")
+        except (OSError, TimeoutError) as exc:
+            raise ValueError(f"cannot reach the Dask scheduler {scheduler} within {float(timeout):g} s "
+                             f"({type(exc).__name__}); is it running? (--scheduler-timeout waits longer)") from None
+        except ValueError as exc:
+            raise ValueError(f"bad Dask scheduler address {scheduler!r}: {exc}") from None
+        return _DaskExecutor(client)
     raise ValueError(f"scheduler must be 'serial', 'process' or a Dask address tcp://HOST:PORT, got {scheduler!r}")
 
 
@@ -236,6 +260,7 @@ class SweepResult:
     total: int
     complete: bool
     wall_s: float
+    kept: int = 0  # finished runs of other seeds, run counts or configurations kept in the file
 
 
 def read_rows(path: str | os.PathLike) -> list[dict[str, str]]:
@@ -248,38 +273,70 @@ def _key(row: dict) -> tuple[str, str, int]:
     return row["config_hash"], str(row["seed"]), int(row["run"])
 
 
-def _load_existing(path: Path, columns: Sequence[str], sweep: Sweep) -> dict[tuple, list[dict]]:
-    """Finished runs already in ``path``: ``{(hash, seed, run): rows}``; incomplete runs dropped."""
-    with open(path, newline="") as fh:
-        lines = fh.read().splitlines(keepends=True)
+def _finished(path: Path, columns: Sequence[str]) -> dict[tuple, list[dict]]:
+    """Every finished run in ``path``: ``{(hash, seed, run): rows}``. A run is finished when it has
+    one row per step 0..steps-1 (``steps`` is a column); truncated and incomplete runs are dropped."""
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            lines = fh.read().splitlines(keepends=True)
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a sweep CSV (not UTF-8 text); use another --out or resume=False") from None
     if not lines:
         return {}
-    if lines and not lines[-1].endswith("\n"):
+    if not lines[-1].endswith("\n"):
         lines = lines[:-1]  # a kill mid-write: the last line is truncated
     reader = csv.DictReader(lines)
     if reader.fieldnames is not None and tuple(reader.fieldnames) != tuple(columns):
         raise ValueError(f"{path}: columns differ from a sweep CSV; use a new file or resume=False")
-    steps = {c.hash(): c.steps for c in sweep.configs}
     groups: dict[tuple, list[dict]] = {}
     for row in reader:
         if None in row or any(v is None for v in row.values()):
             continue  # malformed (truncated) row
-        if row["config_hash"] not in steps:
-            raise ValueError(f"{path}: holds configuration {row['config_hash']} ({row['label']}) that is "
-                             "not in this sweep; use a new file or resume=False")
-        groups.setdefault(_key(row), []).append(row)
-    wanted = {(c.hash(), str(sweep.seed), r) for c, r in sweep.tasks()}  # runs beyond the sweep are dropped
-    return {k: v for k, v in groups.items()
-            if k in wanted and len(v) == steps[k[0]] and sorted(int(r["t"]) for r in v) == list(range(steps[k[0]]))}
+        try:
+            groups.setdefault(_key(row), []).append(row)
+        except ValueError:
+            continue  # a run index that is not a number: not a row we wrote
+    out = {}
+    for k, rows in groups.items():
+        try:
+            steps = int(rows[0]["steps"])
+            ts = sorted(int(r["t"]) for r in rows)
+        except ValueError:
+            continue
+        if ts == list(range(steps)) and all(r["steps"] == rows[0]["steps"] for r in rows):
+            out[k] = rows
+    return out
+
+
+def count_finished_runs(path: str | os.PathLike) -> int:
+    """Number of finished runs in a sweep CSV (0 for a file that is not one)."""
+    try:
+        return len(_finished(Path(path), SWEEP_COLUMNS))
+    except (OSError, ValueError):
+        return 0
+
+
+def sweep_rows(rows: Iterable[dict], sweep: Sweep) -> list[dict]:
+    """The rows of ``sweep`` alone (its configurations, seed and run indices)."""
+    wanted = {(c.hash(), str(sweep.seed), r) for c, r in sweep.tasks()}
+    return [r for r in rows if _key(r) in wanted]
+
+
+def _load_existing(path: Path, columns: Sequence[str], sweep: Sweep) -> tuple[dict[tuple, list[dict]], dict[tuple, list[dict]]]:
+    """Finished runs already in ``path``, split into ``(this sweep's, others)``; incomplete runs dropped."""
+    done = _finished(path, columns)
+    wanted = {(c.hash(), str(sweep.seed), r) for c, r in sweep.tasks()}
+    steps = {c.hash(): c.steps for c in sweep.configs}
+    mine = {k: v for k, v in done.items() if k in wanted and int(v[0]["steps"]) == steps[k[0]]}
+    others = {k: v for k, v in done.items() if k not in mine}
+    return mine, others
 
 
 def _write(path: Path, columns: Sequence[str], rows: Iterable[dict]) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="") as fh:
+    with atomic_write(path, newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(columns))
         w.writeheader()
         w.writerows(rows)
-    os.replace(tmp, path)
 
 
 def _runs_path(path: Path) -> Path:
@@ -301,12 +358,14 @@ def run_sweep(
     runs_path = _runs_path(path)
     t0 = time.perf_counter()
     existing: dict[tuple, list[dict]] = {}
+    others: dict[tuple, list[dict]] = {}
     walls: dict[tuple, dict] = {}
     if resume and path.exists():
-        existing = _load_existing(path, SWEEP_COLUMNS, sweep)
+        existing, others = _load_existing(path, SWEEP_COLUMNS, sweep)
         if runs_path.exists():
-            walls = {_key(r): r for r in read_rows(runs_path) if _key(r) in existing}
-    _write(path, SWEEP_COLUMNS, (r for rows in existing.values() for r in rows))
+            with contextlib.suppress(ValueError, KeyError, csv.Error):
+                walls = {_key(r): r for r in read_rows(runs_path) if _key(r) in existing or _key(r) in others}
+    _write(path, SWEEP_COLUMNS, (r for rows in (*existing.values(), *others.values()) for r in rows))
     _write(runs_path, RUN_COLUMNS, walls.values())
     tasks = sweep.tasks()
     todo = [(c, r) for c, r in tasks if (c.hash(), str(sweep.seed), r) not in existing]
@@ -344,15 +403,23 @@ def run_sweep(
     if complete:
         _canonicalise(path, runs_path, sweep)
     return SweepResult(path=path, runs_path=runs_path, done=new, skipped=skipped, total=total,
-                       complete=complete, wall_s=time.perf_counter() - t0)
+                       complete=complete, wall_s=time.perf_counter() - t0, kept=len(others))
 
 
 def _canonicalise(path: Path, runs_path: Path, sweep: Sweep) -> None:
-    """Rewrite both files in canonical order: configuration order, run, t."""
+    """Rewrite both files in canonical order: this sweep's rows by configuration order, run, t;
+    then kept rows of other seeds, runs or configurations by (hash, seed, run, t)."""
     order = {c.hash(): i for i, c in enumerate(sweep.configs)}
+    wanted = {(c.hash(), str(sweep.seed), r) for c, r in sweep.tasks()}
+
+    def key(r):
+        if _key(r) in wanted:
+            return (0, order[r["config_hash"]], "", int(r["run"]), int(r.get("t", 0)))
+        return (1, 0, f"{r['config_hash']}/{int(r['seed']):012d}", int(r["run"]), int(r.get("t", 0)))
+
     rows = read_rows(path)
-    rows.sort(key=lambda r: (order[r["config_hash"]], int(r["run"]), int(r["t"])))
+    rows.sort(key=key)
     _write(path, SWEEP_COLUMNS, rows)
     runs = read_rows(runs_path)
-    runs.sort(key=lambda r: (order.get(r["config_hash"], len(order)), int(r["run"])))
+    runs.sort(key=key)
     _write(runs_path, RUN_COLUMNS, runs)
