@@ -27,9 +27,29 @@ import networkx as nx
 import numpy as np
 
 from .errors import ModelError
-from .variables import RENORM_TOL, ROLES, SUM_TOL, Variable, check_distribution, next_name
+from .variables import (
+    LABEL_RULE,
+    RENORM_TOL,
+    ROLES,
+    SUM_TOL,
+    Variable,
+    as_float_array,
+    check_distribution,
+    next_name,
+)
 
 __all__ = ["Variable", "DynamicDecisionNetwork", "ROLES", "next_name", "check_distribution", "SUM_TOL", "RENORM_TOL"]
+
+MAX_CPT_ENTRIES = 1 << 26  # entries of one CPT (512 MiB of floats)
+
+
+def _discount(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ModelError(f"discount must be a number in (0, 1], got {value!r}")
+    if not (0.0 < float(value) <= 1.0):
+        raise ModelError(f"discount must be in (0, 1], got {value}")
+    return float(value)
+
 
 class DynamicDecisionNetwork:
     """A two-slice DDN: a networkx DAG (held, not subclassed) plus one CPT per non-action node.
@@ -56,7 +76,9 @@ class DynamicDecisionNetwork:
         discount: float = 0.95,
         name: str = "ddn",
     ) -> None:
-        self.name = str(name)
+        if not isinstance(name, str) or not name:
+            raise ModelError(f"network name must be a non-empty string, got {name!r}")
+        self.name = name
         self._memo: dict[Hashable, Any] = {}
         self._vars: dict[str, Variable] = {}
         for v in variables:
@@ -69,9 +91,7 @@ class DynamicDecisionNetwork:
         self._parents = self._check_parents(parents)
         self._graph = self._build_graph()
         self._cpts = self._check_cpts(cpts)
-        if not (0.0 < float(discount) <= 1.0):
-            raise ModelError(f"discount must be in (0, 1], got {discount}")
-        self.discount = float(discount)
+        self.discount = _discount(discount)
         self._initial = self._make_initial(initial_belief)
 
     # ------------------------------------------------------------------ construction checks
@@ -99,10 +119,17 @@ class DynamicDecisionNetwork:
 
     def _check_parents(self, parents: Mapping[str, Sequence[str]]) -> dict[str, tuple[str, ...]]:
         out = {n: () for n in self._vars}
+        if not isinstance(parents, Mapping):
+            raise ModelError(f"parents must be a mapping {{variable: [parent names]}}, got {type(parents).__name__}")
         for child, ps in parents.items():
-            if child not in self._vars:
+            if not isinstance(child, str) or child not in self._vars:
                 raise ModelError(f"parents given for unknown variable {child!r}")
+            if isinstance(ps, str) or not isinstance(ps, (Sequence, tuple, list)):
+                raise ModelError(f"parents of {child!r} must be a list of variable names, got {ps!r}")
             ps = tuple(ps)
+            for p in ps:
+                if not isinstance(p, str):
+                    raise ModelError(f"variable {child!r}: parent {p!r} is not a variable name")
             role = self._vars[child].role
             if ps and role == "action":
                 raise ModelError(f"action variable {child!r} cannot have parents (got {list(ps)})")
@@ -142,6 +169,8 @@ class DynamicDecisionNetwork:
 
     def _check_cpts(self, cpts: Mapping[str, Any]) -> dict[str, np.ndarray]:
         need = [n for n, v in self._vars.items() if v.role != "action" and n not in self._states]
+        if not isinstance(cpts, Mapping):
+            raise ModelError(f"cpts must be a mapping {{variable: table}}, got {type(cpts).__name__}")
         for n in cpts:
             if n not in self._vars:
                 raise ModelError(f"CPT given for unknown variable {n!r}")
@@ -153,7 +182,10 @@ class DynamicDecisionNetwork:
             if n not in cpts:
                 raise ModelError(f"missing CPT for variable {n!r}")
             shape = tuple(self._vars[p].card for p in self._parents[n]) + (self._vars[n].card,)
-            arr = np.asarray(cpts[n], dtype=float)
+            if math.prod(shape) > MAX_CPT_ENTRIES:
+                raise ModelError(f"CPT of {n!r} would have shape {shape} = {math.prod(shape):.3g} entries; at most "
+                                 f"{MAX_CPT_ENTRIES} are allowed (fewer parents or values)")
+            arr = as_float_array(cpts[n], f"CPT of {n!r}")
             if arr.shape != shape:
                 raise ModelError(
                     f"CPT of {n!r} has shape {arr.shape}; expected {shape} "
@@ -176,7 +208,7 @@ class DynamicDecisionNetwork:
                 )
             joint = np.ones(())
             for s in self._states:
-                m = check_distribution(np.asarray(b[s], dtype=float), f"initial marginal of {s!r}")
+                m = check_distribution(as_float_array(b[s], f"initial marginal of {s!r}"), f"initial marginal of {s!r}")
                 if m.shape != (self.card(s),):
                     raise ModelError(f"initial marginal of {s!r} has shape {m.shape}; expected ({self.card(s)},)")
                 joint = np.multiply.outer(joint, m)
@@ -194,6 +226,9 @@ class DynamicDecisionNetwork:
         every state ``s`` also gets its t+1 copy ``s'``), ``parents`` and ``cpts`` (keyed by
         variable name, t+1 states as ``"s'"``; CPTs as nested lists or arrays of shape
         ``(*parent_cards, card)``), optional ``initial_belief``, ``discount``, ``name``.
+        Every malformed entry raises :class:`qbrl.ModelError` naming the key or variable.
+        Labels vs indices: an int is always an index; integer (or digit-string) labels must be
+        ``0..d-1`` in order, so ``1`` and ``"1"`` never mean different values.
 
         >>> ddn = DynamicDecisionNetwork.from_dict({
         ...     "states": {"s": ["a", "b"]}, "actions": {"act": ["stay", "go"]},
@@ -204,28 +239,42 @@ class DynamicDecisionNetwork:
         >>> ddn.states, ddn.next_states, ddn.cpt("s'").shape
         (('s',), ("s'",), (2, 2))
         """
+        if not isinstance(spec, Mapping):
+            raise ModelError(f"a network spec must be a dict, got {type(spec).__name__}")
         known = {"states", "actions", "observations", "rewards", "parents", "cpts",
                  "initial_belief", "discount", "name"}
-        extra = set(spec) - known
+        extra = set(map(str, spec)) - known
         if extra:
-            raise ModelError(f"unknown keys in network spec: {sorted(extra)}")
+            raise ModelError(f"unknown keys in network spec: {sorted(extra)}; known: {sorted(known)}")
+
+        def section(key: str) -> dict:
+            value = spec.get(key, {})
+            if not isinstance(value, Mapping):
+                raise ModelError(f"network spec {key!r} must be a dict {{name: ...}}, got {type(value).__name__}")
+            for k in value:
+                if not isinstance(k, str):
+                    raise ModelError(f"network spec {key!r}: variable name {k!r} is not a string")
+            return dict(value)
+
         variables: list[Variable] = []
-        states = dict(spec.get("states", {}))
+        states = section("states")
         for s, vals in states.items():
-            variables.append(Variable(s, tuple(vals), "state"))
+            variables.append(Variable(s, vals, "state"))
         for s, vals in states.items():
-            variables.append(Variable(next_name(s), tuple(vals), "state", prev=s))
+            variables.append(Variable(next_name(s), vals, "state", prev=s))
         for key, role in (("actions", "action"), ("observations", "observation"), ("rewards", "reward")):
-            for n, vals in dict(spec.get(key, {})).items():
-                variables.append(Variable(n, tuple(vals), role))
+            for n, vals in section(key).items():
+                variables.append(Variable(n, vals, role))
         return cls(
             variables,
-            dict(spec.get("parents", {})),
-            dict(spec.get("cpts", {})),
+            section("parents"),
+            section("cpts"),
             initial_belief=spec.get("initial_belief"),
             discount=spec.get("discount", 0.95),
             name=spec.get("name", "ddn"),
         )
+
+    label_rule = LABEL_RULE
 
     @property
     def graph(self) -> nx.DiGraph:
@@ -355,7 +404,7 @@ class DynamicDecisionNetwork:
         Accepts shape :attr:`state_shape` or the flat ``(n_states,)``. Sums within 1e-9 pass, within
         1e-6 are renormalised with a warning, beyond raise :class:`ModelError`.
         """
-        arr = np.asarray(belief, dtype=float)
+        arr = as_float_array(belief, what)
         if arr.shape != self.state_shape and arr.shape != (self.n_states,):
             raise ModelError(
                 f"{what} has shape {arr.shape}; expected {self.state_shape} over states "

@@ -10,11 +10,26 @@ import numpy as np
 
 from .errors import ModelError
 
-__all__ = ["Variable", "ROLES", "next_name", "check_distribution", "SUM_TOL", "RENORM_TOL"]
+__all__ = ["Variable", "ROLES", "next_name", "check_distribution", "SUM_TOL", "RENORM_TOL", "MAX_VALUES",
+           "LABEL_RULE", "as_float_array"]
 
 ROLES = ("state", "action", "observation", "reward")
 SUM_TOL = 1e-9  # rows within this of 1 are accepted as they are
 RENORM_TOL = 1e-6  # rows within this are renormalised with a warning; beyond, refused
+MAX_VALUES = 1 << 20  # values of one variable
+
+LABEL_RULE = """Labels vs indices (one rule everywhere): an int is always an index; a string is a label,
+and a digit string that is no label is read as an index (so "2" works on the command line).
+To keep this unambiguous, a value whose text is a decimal integer must equal its position:
+integer labels are 0..d-1 in order."""
+
+
+def _hashable(v: object) -> bool:
+    try:
+        hash(v)
+    except TypeError:
+        return False
+    return True
 
 
 def next_name(state: str) -> str:
@@ -39,19 +54,46 @@ class Variable:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ModelError(f"variable name must be a non-empty string, got {self.name!r}")
-        object.__setattr__(self, "values", tuple(self.values))
+        if isinstance(self.values, (str, bytes)):
+            raise ModelError(f"variable {self.name!r}: values must be a list of values, got the string "
+                             f"{self.values!r} (write [{', '.join(repr(c) for c in str(self.values)[:3])}, ...] "
+                             "if you meant its characters)")
+        try:
+            values = tuple(self.values)
+        except TypeError:
+            raise ModelError(f"variable {self.name!r}: values must be a list, got {type(self.values).__name__} "
+                             f"{self.values!r}") from None
+        if len(values) > MAX_VALUES:
+            raise ModelError(f"variable {self.name!r} has {len(values)} values; at most {MAX_VALUES} are allowed")
+        object.__setattr__(self, "values", values)
         if self.role not in ROLES:
             raise ModelError(f"variable {self.name!r}: role must be one of {ROLES}, got {self.role!r}")
         if self.prev is not None and self.role != "state":
             raise ModelError(f"variable {self.name!r}: only state variables have a 'prev' copy")
-        least = 1 if self.role == "reward" else 2
+        least = 1 if self.role in ("reward", "action") else 2
         if len(self.values) < least:
             raise ModelError(
                 f"variable {self.name!r} ({self.role}) needs at least {least} values, "
                 f"got {len(self.values)}"
             )
-        if len(set(self.values)) != len(self.values):
+        try:
+            distinct = len(set(self.values))
+        except TypeError:
+            bad = next(v for v in self.values if not _hashable(v))
+            raise ModelError(f"variable {self.name!r}: value {bad!r} is not a plain label "
+                             "(use strings or numbers)") from None
+        if distinct != len(self.values):
             raise ModelError(f"variable {self.name!r} has duplicate values {self.values!r}")
+        if self.role != "reward":
+            for i, v in enumerate(self.values):  # one meaning for "1" and 1: see label_rule
+                if isinstance(v, bool) or isinstance(v, float) and not math.isfinite(v):
+                    raise ModelError(f"variable {self.name!r}: value {v!r} is not a usable label (use strings)")
+                text = str(v)
+                if text.isdigit() and int(text) != i:
+                    raise ModelError(
+                        f"variable {self.name!r}: value {v!r} at position {i} looks like an index; integer "
+                        f"labels must be 0..{len(self.values) - 1} in order (an int is always an index), "
+                        "so use non-numeric labels such as 'v1' or list them in order")
         if self.role == "reward":
             for v in self.values:
                 if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
@@ -65,13 +107,30 @@ class Variable:
         return len(self.values)
 
 
+def as_float_array(x: object, what: str) -> np.ndarray:
+    """``x`` as a float array, or a :class:`ModelError` naming ``what`` (ragged lists, words, None)."""
+    if isinstance(x, np.ndarray) and x.dtype.kind in "fiub":
+        return x.astype(float, copy=False)
+    if isinstance(x, (str, bytes)):
+        raise ModelError(f"{what}: expected numbers, got the string {x!r}")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", np.exceptions.VisibleDeprecationWarning)
+            arr = np.asarray(x, dtype=float)
+    except (ValueError, TypeError, np.exceptions.VisibleDeprecationWarning) as exc:
+        why = "rows of different lengths" if "inhomogeneous" in str(exc) or "sequence" in str(exc) else str(exc)
+        raise ModelError(f"{what}: not a table of numbers ({why})") from None
+    return arr
+
+
 def check_distribution(p: np.ndarray, what: str, *, axis: int = -1) -> np.ndarray:
     """Validate non-negative finite entries summing to 1 along ``axis``; return a float copy.
 
     Sums within 1e-9 pass; within 1e-6 they are renormalised with a warning; beyond, a
     :class:`ModelError` naming ``what`` is raised.
     """
-    arr = np.array(p, dtype=float)
+    arr = np.array(p if isinstance(p, np.ndarray) and p.dtype.kind in "fiub" else as_float_array(p, what),
+                   dtype=float)
     if arr.ndim == 1 and arr.size <= 64:  # fast path for small beliefs (hot in planning)
         vals = arr.tolist()
         total = sum(vals)

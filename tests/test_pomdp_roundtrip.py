@@ -124,14 +124,14 @@ def test_observation_depending_on_the_slice_t_state_is_refused():
 def test_several_reward_variables_are_summed_and_labels_sanitised():
     d = DynamicDecisionNetwork.from_dict({
         "states": {"x": ["a b", "c"], "y": [0, 1]}, "actions": {"go": ["left", "right"]},
-        "observations": {"o": ["1", "2"]}, "rewards": {"r1": [0.0, 1.0], "r2": [-0.5, 0.5]},
+        "observations": {"o": ["0", "1"]}, "rewards": {"r1": [0.0, 1.0], "r2": [-0.5, 0.5]},
         "parents": {"x'": ["x", "go"], "y'": ["y", "x'"], "o": ["y'"], "r1": ["x", "go"], "r2": ["y"]},
         "cpts": {"x'": np.full((2, 2, 2), 0.5), "y'": [[[0.2, 0.8], [0.6, 0.4]], [[1.0, 0.0], [0.0, 1.0]]],
                  "o": [[0.7, 0.3], [0.1, 0.9]], "r1": [[[1, 0], [0, 1]], [[0, 1], [0, 1]]],
                  "r2": [[1.0, 0.0], [0.0, 1.0]]},
     })
     text = format_pomdp(d)
-    assert "states: a_b_0 a_b_1 c_0 c_1" in text and "observations: o_1 o_2" in text
+    assert "states: a_b_0 a_b_1 c_0 c_1" in text and "observations: o_0 o_1" in text
     assert "# states: joint of ['x', 'y']" in text
     assert all("." in tok for tok in re.findall(r"(?<![\w-])[-+]?\d[\d.e+-]*", text)), "every number has a '.'"
     again = parse_pomdp(text)

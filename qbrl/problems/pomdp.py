@@ -43,6 +43,7 @@ _NUM = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
 _PREAMBLE = ("discount", "values", "states", "actions", "observations")
 _KIND = {"states": "state", "actions": "action", "observations": "observation"}
 MAX_COUNT = 1 << 16  # most states, actions or observations a count may declare
+MAX_FILE_BYTES = 1 << 28  # 256 MiB: larger files are refused before reading
 
 
 def _int(tok: str) -> int:
@@ -53,7 +54,16 @@ def _int(tok: str) -> int:
 def load_pomdp(path: str | os.PathLike) -> DynamicDecisionNetwork:
     """Read a Cassandra ``.pomdp`` file into a DDN; the network is named after the file's stem."""
     p = Path(path)
+    if p.is_dir():
+        raise IsADirectoryError(21, "is a folder, not a .pomdp file", str(p))
+    size = p.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise ParseError(f"the file has {size} bytes, more than the {MAX_FILE_BYTES} qbrl reads", path=str(p),
+                         expected="a Cassandra .pomdp file")
     data = p.read_bytes()
+    if b"\x00" in data:
+        raise ParseError("the file holds NUL bytes: it is binary, not a Cassandra POMDP file", path=str(p),
+                         line=data[: data.index(b"\x00")].count(b"\n") + 1, expected="a text file")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -232,9 +242,10 @@ class _Parser:
             if len(set(names)) != len(names):
                 dup = next(n for n in names if names.count(n) > 1)
                 self.fail(f"duplicate {kind} name {dup!r}", line=line, text=dup, expected="distinct names")
-        if len(names) < 2:
-            self.fail(f"qbrl needs at least 2 {key}", line=line, text=" ".join(t for t, _ in items) or "nothing",
-                      expected=f"a count >= 2 or at least 2 {kind} names")
+        least = 1 if key == "actions" else 2  # one action: a hidden Markov model, fine for inference
+        if len(names) < least:
+            self.fail(f"qbrl needs at least {least} {key}", line=line, text=" ".join(t for t, _ in items) or "nothing",
+                      expected=f"a count >= {least} or at least {least} {kind} name{'s' if least > 1 else ''}")
         return names
 
     # ------------------------------------------------------------------ start

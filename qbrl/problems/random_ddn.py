@@ -33,9 +33,13 @@ import numpy as np
 from ..model import DynamicDecisionNetwork
 from ..rng import RngLike, as_generator
 
-__all__ = ["random_ddn", "random_ddn_dict", "from_spec", "spec_string", "MAX_JOINT_STATES", "SPEC_KEYS"]
+__all__ = ["random_ddn", "random_ddn_dict", "from_spec", "spec_string", "MAX_JOINT_STATES", "SPEC_KEYS",
+           "MAX_VARIABLES", "MAX_VALUES", "MAX_CPT_ENTRIES"]
 
 MAX_JOINT_STATES = 1 << 24  # the model's dense initial belief: 2^24 floats = 128 MiB
+MAX_VARIABLES = 256  # state variables, observations
+MAX_VALUES = 1 << 16  # values of one variable, actions
+MAX_CPT_ENTRIES = 1 << 24  # entries of one CPT (128 MiB of floats); checked before any is drawn
 
 # spec key -> (type, default); the first three are required
 SPEC_KEYS: dict[str, tuple[type, Any]] = {
@@ -47,19 +51,23 @@ SPEC_KEYS: dict[str, tuple[type, Any]] = {
 _REWARD_VALUES = (-1.0, 0.0, 1.0)
 
 
-def _count(name: str, x: Any, least: int) -> int:
+def _count(name: str, x: Any, least: int, most: int | None = None) -> int:
     if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or int(x) < least:
         raise ValueError(f"random DDN: {name} must be an int >= {least}, got {x!r}")
+    if most is not None and int(x) > most:
+        raise ValueError(f"random DDN: {name}={int(x)} is above the limit of {most}")
     return int(x)
 
 
 def _cards(name: str, x: Any, n: int) -> list[int]:
     if isinstance(x, (int, np.integer)) and not isinstance(x, bool):
-        return [_count(name, x, 2)] * n
+        return [_count(name, x, 2, MAX_VALUES)] * n
+    if isinstance(x, (str, bytes)) or not hasattr(x, "__iter__"):
+        raise ValueError(f"random DDN: {name} must be an int or {n} ints, got {x!r}")
     xs = list(x)
     if len(xs) != n:
         raise ValueError(f"random DDN: {name} must be an int or {n} ints, got {len(xs)}")
-    return [_count(name, v, 2) for v in xs]
+    return [_count(name, v, 2, MAX_VALUES) for v in xs]
 
 
 def spec_string(**params: Any) -> str:
@@ -90,9 +98,12 @@ def random_ddn_dict(
     name: str | None = None,
 ) -> dict[str, Any]:
     """The plain data of :func:`random_ddn` (input of ``DynamicDecisionNetwork.from_dict``)."""
-    n, k, m = _count("states", states, 1), _count("obs", obs, 1), _count("max_parents", max_parents, 1)
-    n_act = _count("actions", actions, 2)
+    n, k = _count("states", states, 1, MAX_VARIABLES), _count("obs", obs, 1, MAX_VARIABLES)
+    m = _count("max_parents", max_parents, 1, MAX_VARIABLES + 1)
+    n_act = _count("actions", actions, 1, MAX_VALUES)
     cards, ocards = _cards("values", values, n), _cards("obs_values", obs_values, k)
+    if isinstance(concentration, bool) or not isinstance(concentration, (int, float, np.integer, np.floating)):
+        raise ValueError(f"random DDN: concentration must be a positive number, got {concentration!r}")
     c = float(concentration)
     if not (math.isfinite(c) and c > 0):
         raise ValueError(f"random DDN: concentration must be a positive number, got {concentration!r}")
@@ -131,6 +142,12 @@ def random_ddn_dict(
     pick = sorted(gen.choice(n, size=nr, replace=False).tolist())
     par["reward"] = [S[j] for j in pick] + ["action"]
 
+    for v, ps in par.items():  # bound every CPT before drawing any
+        size = math.prod(card[p] for p in ps) * (len(rvals) if v == "reward" else card[v])
+        if size > MAX_CPT_ENTRIES:
+            raise ValueError(
+                f"random DDN: the CPT of {v!r} (parents {ps}) would have {size:.3g} entries, above the limit of "
+                f"{MAX_CPT_ENTRIES} ({8 * size / 2**30:.3g} GiB of floats); use fewer values or max_parents")
     cpts: dict[str, np.ndarray] = {}
     alpha = lambda d: np.full(d, c)  # noqa: E731
     for v, ps in par.items():
@@ -167,13 +184,15 @@ def random_ddn(states: int, obs: int, max_parents: int, seed: RngLike = 0, **opt
     >>> ddn.name
     'random:states=3,obs=2,max_parents=2,seed=7'
     """
-    spec = random_ddn_dict(states, obs, max_parents, seed, **options)
-    joint = math.prod(len(v) for v in spec["states"].values())
+    n = _count("states", states, 1, MAX_VARIABLES)
+    cards = _cards("values", options.get("values", 2), n)
+    joint = math.prod(cards)  # checked before any table is drawn
     if joint > MAX_JOINT_STATES:
         raise ValueError(
-            f"random DDN with {states} state variables has {joint} joint states: qbrl.model stores the "
+            f"random DDN with {states} state variables has {joint:.3g} joint states: qbrl.model stores the "
             f"belief densely over them, which allows at most {MAX_JOINT_STATES}; use random_ddn_dict "
             "for the structure and CPTs alone")
+    spec = random_ddn_dict(states, obs, max_parents, seed, **options)
     return DynamicDecisionNetwork.from_dict(spec)
 
 
@@ -197,6 +216,8 @@ def from_spec(spec: str) -> DynamicDecisionNetwork:
         if key in params:
             raise ValueError(f"random spec {spec!r}: {key!r} given twice")
         typ = SPEC_KEYS[key][0]
+        if typ is int and len(text.lstrip("+-")) > 12:
+            raise ValueError(f"random spec {spec!r}: {key}={text} is far too large")
         try:
             params[key] = typ(text) if typ is not int else int(text, 10)
         except ValueError:
