@@ -18,7 +18,8 @@ def shipped_files() -> list[Path]:
     """The Cassandra files of ``../shared/problems`` (skips the test when the folder is absent)."""
     files = sorted(p for p in SHARED.glob("*") if p.suffix.lower() == ".pomdp") if SHARED.is_dir() else []
     if not files:
-        pytest.skip(f"no shared problem files at {SHARED} (CI keeps them at ../shared/problems)")
+        pytest.skip("no Cassandra files in ../shared/problems (relative to the repository root; "
+                    "CI keeps the shared problem files there)")
     return files
 
 

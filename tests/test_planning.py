@@ -68,7 +68,7 @@ def test_textbook_tiger_values(horizon):
 def test_textbook_tiger_file_matches():
     path = PROBLEMS_DIR / "tiger.95.POMDP"
     if not path.exists():
-        pytest.skip(f"{path} not available")
+        pytest.skip(f"{path.name} not in ../shared/problems (relative to the repository root)")
     ddn = qbrl.load(path)
     for horizon, value in TEXTBOOK_VALUES.items():
         rec = LookaheadPlanner(ddn, horizon).plan(ddn.initial_belief())
