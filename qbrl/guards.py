@@ -90,10 +90,13 @@ def statevector_bytes(qubits: int) -> int:
 def check_statevector_memory(qubits: int, *, limit: Any = None, what: str = "circuit") -> int:
     """Refuse a simulation whose statevector would pass ``limit`` bytes (default :data:`MEMORY_LIMIT`).
 
-    Returns the estimate in bytes. ``limit`` may be a number of bytes or a string (``"16GiB"``).
+    Returns the estimate in bytes. ``limit`` may be a number of bytes or a string (``"16GiB"``);
+    ``math.inf`` turns the check off (samplers that simulate nothing, such as a real device).
     """
-    lim = MEMORY_LIMIT if limit is None else parse_bytes(limit)
     need = statevector_bytes(qubits)
+    if isinstance(limit, float) and math.isinf(limit) and limit > 0:
+        return need  # no limit: a real device, or a sampler that does not hold a statevector
+    lim = MEMORY_LIMIT if limit is None else parse_bytes(limit)
     if need > lim:
         raise LimitExceeded(
             f"{what} has {qubits} qubits: simulating it needs about {format_bytes(need)} "

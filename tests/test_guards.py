@@ -201,3 +201,18 @@ def test_no_round_is_submitted_past_max_queries():
         rejection_sample(d, [0.5, 0.5], 0, 1, accepted=3, backend=Counting(np.random.default_rng(0)), rng=1,
                          max_queries=500)
     assert sum(spent) == info.value.stats.queries <= 500
+
+
+def test_memory_guard_is_off_for_samplers_that_simulate_nothing():
+    assert guards.check_statevector_memory(127, limit=float("inf")) == guards.statevector_bytes(127)
+    from qiskit.primitives import BaseSamplerV2
+
+    from qbrl.quantum.backends import make_executor
+
+    class Device(BaseSamplerV2):  # stands for a real backend: 127 routed qubits, no statevector
+        def run(self, pubs, *, shots=None):  # pragma: no cover - never called here
+            raise NotImplementedError
+
+    ex = make_executor(Device(), np.random.default_rng(0))
+    assert ex.memory_limit == float("inf")
+    assert make_executor("aer", np.random.default_rng(0)).memory_limit is None

@@ -167,8 +167,9 @@ def make_executor(backend, gen: np.random.Generator, *, target=None, opt: int = 
                 "(qbrl then seeds every Aer job from rng=) or, for StatevectorSampler, a numpy Generator"
             )
         gen_aer = gen if isinstance(backend, AerSamplerV2) else None
+        simulator = isinstance(backend, (AerSamplerV2, StatevectorSampler))  # others: no statevector to guard
         return CircuitExecutor(backend, type(backend).__name__, gen=gen_aer, target=target, opt=opt, threads=threads,
-                               memory_limit=memory_limit)
+                               memory_limit=memory_limit if simulator else float("inf"))
     raise ValueError(
         f"unknown backend {backend!r}: use 'aer', 'ideal', 'statevector' or a qiskit BaseSamplerV2"
     )
