@@ -34,6 +34,7 @@ import numpy as np
 from qiskit import ClassicalRegister, QuantumCircuit, QuantumRegister
 
 from ..exact import evidence_probability
+from ..guards import check_circuit_size, check_grover_power
 from ..model import DynamicDecisionNetwork
 from .cache import DEFAULT_CACHE, CompileCache
 from .layout import Layout
@@ -63,7 +64,6 @@ __all__ = [
 ]
 
 MEAS = "meas"  # name of the one classical register of every measured circuit
-MAX_GROVER_POWER = 1 << 16  # amplified(k) refuses larger k (a k this large never pays)
 
 
 def bitarray_ints(values: Any) -> np.ndarray:
@@ -83,8 +83,7 @@ def bitarray_ints(values: Any) -> np.ndarray:
 def _check_k(k: Any) -> int:
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
         raise ValueError(f"Grover power k must be a non-negative integer, got {k!r}")
-    if k > MAX_GROVER_POWER:
-        raise ValueError(f"Grover power k={k} exceeds the cap {MAX_GROVER_POWER} (qbrl.compile.template.MAX_GROVER_POWER)")
+    check_grover_power(k)  # the cap (qbrl.guards.MAX_GROVER_POWER)
     return int(k)
 
 
@@ -418,6 +417,7 @@ class BeliefUpdateTemplate(QueryTemplate):
         if key not in self._circuits:
             base = tgt.basis_only() if tgt.routed else tgt
             b, g = self._piece("B", base, opt), self._piece("G", base, opt)
+            check_grover_power(k, instructions_per_iteration=len(g.data))  # guard: before composing
             self._circuits[key] = self._measure([b] + [g] * k, tgt, opt, f"BG^{k}")
         return self._circuits[key]
 
@@ -486,6 +486,7 @@ class BeliefUpdateTemplate(QueryTemplate):
 
 def _build_belief_update(cache: CompileCache, ddn: DynamicDecisionNetwork, a: int, o: int,
                          ancilla: bool | None) -> BeliefUpdateTemplate:
+    check_circuit_size(ddn, ddn.next_states + ddn.observations)  # guard: before compiling
     return BeliefUpdateTemplate(ddn, a, o, ancilla=ancilla, cache=cache)
 
 

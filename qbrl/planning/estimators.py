@@ -271,11 +271,12 @@ class QuantumRejection:
 
     @classmethod
     def from_names(cls, backend: Any = "aer", schedule: Any = "exponential", *, threads: int | None = None,
-                   target: Any = None, opt: int = 1) -> QuantumRejection:
+                   target: Any = None, opt: int = 1, memory_limit: Any = None) -> QuantumRejection:
         """Resolve a backend name (or sampler) and a schedule name (or int k) once."""
         from ..quantum import make_executor, make_schedule
 
-        return cls(make_executor(backend, target=target, opt=opt, threads=threads), make_schedule(schedule))
+        return cls(make_executor(backend, target=target, opt=opt, threads=threads, memory_limit=memory_limit),
+                   make_schedule(schedule))
 
     def updates(self, ddn, tables, beliefs, node, action, observation, *, accepted=None, budgets=None,
                 p_estimates=None, gen=None, max_queries=10**7, states=None) -> BeliefBatch:
@@ -323,7 +324,7 @@ class QuantumRejection:
 
 
 def make_belief_estimator(belief: Any = "exact", *, backend: Any = "aer", schedule: Any = "exponential",
-                          threads: int | None = None) -> BeliefEstimator:
+                          threads: int | None = None, memory_limit: Any = None) -> BeliefEstimator:
     """A :class:`BeliefEstimator` from a name ("exact", "classical", "quantum") or an estimator
     object (returned as is); ``backend``/``schedule``/``threads`` configure "quantum"."""
     if not isinstance(belief, str):
@@ -335,7 +336,7 @@ def make_belief_estimator(belief: Any = "exact", *, backend: Any = "aer", schedu
     if belief == "classical":
         return ClassicalRejection()
     if belief == "quantum":
-        return QuantumRejection.from_names(backend, schedule, threads=threads)
+        return QuantumRejection.from_names(backend, schedule, threads=threads, memory_limit=memory_limit)
     raise ValueError(f"unknown belief estimator {belief!r}: use 'exact', 'classical', 'quantum' or a BeliefEstimator")
 
 
@@ -345,7 +346,7 @@ def belief_updates(
     method: Any, accepted: int | None = None, budgets: np.ndarray | None = None,
     p_estimates: np.ndarray | None = None, gen: np.random.Generator,
     backend: Any = "aer", schedule: Any = "exponential", max_queries: int = 10**7,
-    states: RowSampler | None = None, threads: int | None = None,
+    states: RowSampler | None = None, threads: int | None = None, memory_limit: Any = None,
 ) -> BeliefBatch:
     """τ(b_node, a, o) for each query ``(node[i], action[i], observation[i])`` in one batch.
 
@@ -353,7 +354,8 @@ def belief_updates(
     here with ``backend``/``schedule``/``threads``) or a :class:`BeliefEstimator`; see
     :meth:`BeliefEstimator.updates`. The planner resolves its estimator once and calls it directly.
     """
-    est = make_belief_estimator(method, backend=backend, schedule=schedule, threads=threads)
+    est = make_belief_estimator(method, backend=backend, schedule=schedule, threads=threads,
+                                memory_limit=memory_limit)
     return est.updates(ddn, tables, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
                        p_estimates=p_estimates, gen=gen, max_queries=max_queries, states=states)
 

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from ..guards import MAX_TREE_SIZE, check_tree_size
 from ..model import DynamicDecisionNetwork
 from ..rng import RngLike, as_generator
 from ..sampling import DEFAULT_MAX_QUERIES
@@ -97,6 +98,10 @@ class LookaheadPlanner:
         int k or a :class:`~qbrl.quantum.schedules.Schedule`.
     max_queries: cap per belief update (:class:`qbrl.BudgetExhausted` beyond it).
     threads: cap on Aer's threads (``None``: 1 thread below 16 qubits, Aer's own choice above).
+    max_tree_size: :meth:`plan` refuses a tree of more than this many nodes, (|A|·|Ω|)^H
+        (:func:`qbrl.guards.check_tree_size`, default 10^6).
+    memory_limit: statevector memory cap of the simulated circuits (bytes or ``"16GiB"``; default
+        4 GiB, :func:`qbrl.guards.check_statevector_memory`).
     """
 
     def __init__(
@@ -114,6 +119,8 @@ class LookaheadPlanner:
         schedule: Any = "exponential",
         max_queries: int = DEFAULT_MAX_QUERIES,
         threads: int | None = None,
+        max_tree_size: int = MAX_TREE_SIZE,
+        memory_limit: Any = None,
     ) -> None:
         if not isinstance(ddn, DynamicDecisionNetwork):
             raise TypeError(f"ddn must be a DynamicDecisionNetwork, got {type(ddn).__name__}")
@@ -131,7 +138,8 @@ class LookaheadPlanner:
         self.threads = None if threads is None else _count(threads, "threads")
         if belief == "quantum" and isinstance(backend, str) and backend not in QUANTUM_BACKENDS:
             raise ValueError(f"unknown quantum backend {backend!r}: use one of {QUANTUM_BACKENDS} or a BaseSamplerV2")
-        self.estimator: BeliefEstimator = make_belief_estimator(belief, backend=backend, schedule=schedule,
+        self.estimator: BeliefEstimator = make_belief_estimator(
+            belief, backend=backend, schedule=schedule, memory_limit=memory_limit,
                                                                 threads=self.threads)
         belief = self.estimator.name
         self.reward, self.observation, self.belief = reward, observation, belief
@@ -153,6 +161,8 @@ class LookaheadPlanner:
                     raise ValueError(f"budget={budget} exceeds max_queries={self.max_queries}")
         self.budget = budget
         self.backend, self.schedule = backend, schedule
+        self.max_tree_size = _count(max_tree_size, "max_tree_size")
+        self.memory_limit = memory_limit
 
     @staticmethod
     def _counts(samples: Any) -> dict[str, int]:
@@ -186,6 +196,7 @@ class LookaheadPlanner:
         """Build the tree from ``belief`` and return the decision (see the module docstring)."""
         t0 = time.perf_counter()
         ddn, gen = self.ddn, as_generator(rng)
+        check_tree_size(ddn.n_actions, ddn.n_observations, self.horizon, limit=self.max_tree_size)  # guard
         tables = dense_tables(ddn)
         beliefs = ddn.validate_belief(belief).reshape(1, -1)
         n, m = self.samples["reward"], self.samples["observation"]

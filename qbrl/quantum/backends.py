@@ -37,6 +37,7 @@ from ..compile import CompileCache, belief_update_template
 from ..compile.cache import DEFAULT_CACHE
 from ..compile.template import bitarray_ints
 from ..exact import batch_updates, impossible_evidence
+from ..guards import check_belief_update_circuit, check_statevector_memory
 from ..rng import seed_int
 from .costs import acceptance_probability
 
@@ -166,15 +167,18 @@ class CircuitExecutor:
     lookahead = True
     label = "circuits"
 
-    def __init__(self, *, target: Any = None, opt: int = 1, cache: CompileCache | None = None) -> None:
+    def __init__(self, *, target: Any = None, opt: int = 1, cache: CompileCache | None = None,
+                 memory_limit: Any = None) -> None:
         self.target, self.opt = target, opt
         self.cache = DEFAULT_CACHE if cache is None else cache
+        self.memory_limit = memory_limit  # bytes (or "16GiB"); None: qbrl.guards.MEMORY_LIMIT
         self._params: dict = {}
 
     def prepare(self, queries: list) -> None:
         pass
 
     def template(self, q):
+        check_belief_update_circuit(q.ddn, memory_limit=self.memory_limit)  # guard: before compiling
         return belief_update_template(q.ddn, q.action, q.observation, cache=self.cache)
 
     def _merge(self, groups: list[Group]):
@@ -224,8 +228,9 @@ class AerExecutor(CircuitExecutor):
     label = "aer"
 
     def __init__(self, *, threads: int | None = None, target: Any = None, opt: int = 1,
-                 cache: CompileCache | None = None, **options: Any) -> None:
-        super().__init__(target=list(AER_BASIS) if target is None else target, opt=opt, cache=cache)
+                 cache: CompileCache | None = None, memory_limit: Any = None, **options: Any) -> None:
+        super().__init__(target=list(AER_BASIS) if target is None else target, opt=opt, cache=cache,
+                         memory_limit=memory_limit)
         from qiskit_aer import AerSimulator
 
         self.threads = threads
@@ -246,6 +251,7 @@ class AerExecutor(CircuitExecutor):
         wide = max(c.num_qubits for c in circuits) >= SMALL_QUBITS
         threads = self.threads if self.threads else (0 if wide else 1)
         kw = {"parameter_binds": binds} if any(binds) else {}
+        check_statevector_memory(max(c.num_qubits for c in circuits), limit=self.memory_limit)  # guard
         try:
             result = self.simulator.run(circuits, shots=need, seed_simulator=seed_int(gen),
                                         max_parallel_threads=threads, **kw).result()
@@ -278,8 +284,8 @@ class SamplerExecutor(CircuitExecutor):
     """Any ``BaseSamplerV2``: one PUB per (template, k), the beliefs as parameter sets, one job a round."""
 
     def __init__(self, sampler: Any, *, target: Any = None, opt: int = 1, cache: CompileCache | None = None,
-                 label: str | None = None) -> None:
-        super().__init__(target=target, opt=opt, cache=cache)
+                 label: str | None = None, memory_limit: Any = None) -> None:
+        super().__init__(target=target, opt=opt, cache=cache, memory_limit=memory_limit)
         self.sampler = sampler
         self.label = label or type(sampler).__name__
         from qiskit_aer.primitives import SamplerV2 as AerSamplerV2
@@ -295,6 +301,7 @@ class SamplerExecutor(CircuitExecutor):
         for _tpl, circ, table, members in merged:
             shots = max(groups[i].shots for i, _ in members)
             pubs.append((circ, table, shots) if table is not None else (circ, None, shots))
+        check_statevector_memory(max(c.num_qubits for c, _, _ in pubs), limit=self.memory_limit)  # guard
         sampler = self._sampler(gen)
         if self._aer:  # a fresh seed per job keeps rounds independent
             sampler.options.run_options["seed_simulator"] = seed_int(gen)
@@ -316,10 +323,12 @@ class SamplerExecutor(CircuitExecutor):
 class StatevectorExecutor(SamplerExecutor):
     """Qiskit's ``StatevectorSampler``, seeded per job from the caller's rng (exact, for tests)."""
 
-    def __init__(self, *, target: Any = None, opt: int = 1, cache: CompileCache | None = None) -> None:
+    def __init__(self, *, target: Any = None, opt: int = 1, cache: CompileCache | None = None,
+                 memory_limit: Any = None) -> None:
         from qiskit.primitives import StatevectorSampler
 
-        super().__init__(StatevectorSampler(), target=target, opt=opt, cache=cache, label="statevector")
+        super().__init__(StatevectorSampler(), target=target, opt=opt, cache=cache, label="statevector",
+                         memory_limit=memory_limit)
 
     def _sampler(self, gen):
         from qiskit.primitives import StatevectorSampler
@@ -328,18 +337,21 @@ class StatevectorExecutor(SamplerExecutor):
 
 
 def make_executor(backend: Any = "aer", *, target: Any = None, opt: int = 1, threads: int | None = None,
-                  cache: CompileCache | None = None) -> Executor:
+                  cache: CompileCache | None = None, memory_limit: Any = None) -> Executor:
     """An executor for ``backend``: "aer", "ideal", "statevector", a ``BaseSamplerV2`` or an
-    :class:`Executor` (returned as is). Called once, where a name enters the program."""
+    :class:`Executor` (returned as is). Called once, where a name enters the program.
+
+    ``memory_limit`` caps the statevector a simulator may hold (:mod:`qbrl.guards`); a user
+    sampler other than Aer's or Qiskit's statevector one (a device) is not limited."""
     if isinstance(backend, (IdealExecutor, CircuitExecutor)) or (
             not isinstance(backend, str) and isinstance(backend, Executor)):
         return backend
     if backend == "ideal":
         return IdealExecutor()
     if backend == "aer":
-        return AerExecutor(threads=threads, target=target, opt=opt, cache=cache)
+        return AerExecutor(threads=threads, target=target, opt=opt, cache=cache, memory_limit=memory_limit)
     if backend == "statevector":
-        return StatevectorExecutor(target=target, opt=opt, cache=cache)
+        return StatevectorExecutor(target=target, opt=opt, cache=cache, memory_limit=memory_limit)
     from qiskit.primitives import BaseSamplerV2, StatevectorSampler
     from qiskit_aer.primitives import SamplerV2 as AerSamplerV2
 
@@ -352,7 +364,9 @@ def make_executor(backend: Any = "aer", *, target: Any = None, opt: int = 1, thr
                 "random numbers in every job, so rounds would not be independent. Build it with seed=None "
                 "(qbrl then seeds every Aer job from rng=) or, for StatevectorSampler, a numpy Generator"
             )
-        return SamplerExecutor(backend, target=target, opt=opt, cache=cache)
+        simulated = isinstance(backend, (AerSamplerV2, StatevectorSampler))
+        return SamplerExecutor(backend, target=target, opt=opt, cache=cache,
+                               memory_limit=memory_limit if simulated else float("inf"))
     raise ValueError(
         f"unknown backend {backend!r}: use one of {BACKENDS}, a qiskit BaseSamplerV2 or a qbrl Executor"
     )

@@ -40,6 +40,7 @@ import numpy as np
 
 from ..errors import BudgetExhausted
 from ..exact import dense_evidence_probability, evidence_probability, impossible_evidence
+from ..guards import check_expected_queries
 from ..model import DynamicDecisionNetwork
 from ..rng import RngLike, as_generator
 from ..sampling import DEFAULT_MAX_QUERIES, check_stop_rule, structurally_impossible
@@ -383,6 +384,7 @@ def sample_many(
     threads: int | None = None,
     return_info: bool = False,
     cache: Any = None,
+    memory_limit: Any = None,
 ) -> SampleBatch:
     """Quantum rejection sampling of all ``queries`` in one batched set of rounds.
 
@@ -396,6 +398,10 @@ def sample_many(
     reaching it raises :class:`qbrl.BudgetExhausted` with that query's stats and samples so far.
     Impossible evidence known by structure (or by the dense P(o | s, a)) raises
     :class:`qbrl.ImpossibleEvidence` before any circuit.
+    A round that would pass ``max_queries`` is never submitted, and a query whose P(e) (known
+    cheaply) makes even the best schedule's expected cost pass it is refused before any job
+    (:func:`qbrl.guards.check_expected_queries`). ``memory_limit`` (bytes or ``"16GiB"``) caps the
+    simulated statevector (:func:`qbrl.guards.check_statevector_memory`, default 4 GiB).
     """
     t0 = time.perf_counter()
     queries = list(queries)
@@ -410,10 +416,13 @@ def sample_many(
     sched = make_schedule(schedule)
     gen = as_generator(rng)
     sched_gen, exec_gen = gen.spawn(2)
-    executor = make_executor(backend, target=target, opt=opt, threads=threads, cache=cache)
+    executor = make_executor(backend, target=target, opt=opt, threads=threads, cache=cache, memory_limit=memory_limit)
     executor.prepare(queries)
     ahead = bool(getattr(executor, "lookahead", False))
     runs = [_Run(q, sched, max_queries) for q in queries]
+    for r in runs:  # guard: refuse at once what even the best schedule cannot do within max_queries
+        check_expected_queries(r.q.p_exact, r.q.accepted, max_queries, label=r.q.label,
+                               stats=r.stats(executor.label), samples=r.result())
     rounds = pubs_total = 0
     sim_s = 0.0
     while True:
