@@ -162,7 +162,10 @@ def make_executor(backend, gen: np.random.Generator, *, target=None, opt: int = 
                 "(qbrl then seeds every Aer job from rng=) or, for StatevectorSampler, a numpy Generator"
             )
         gen_aer = gen if isinstance(backend, AerSamplerV2) else None
-        return CircuitExecutor(backend, type(backend).__name__, gen=gen_aer, target=target, opt=opt, threads=threads)
+        # a sampler may carry its own transpile target and label (qbrl.quantum.noise.noisy_backend)
+        target = getattr(backend, "qbrl_target", None) if target is None else target
+        label = getattr(backend, "qbrl_label", type(backend).__name__)
+        return CircuitExecutor(backend, label, gen=gen_aer, target=target, opt=opt, threads=threads)
     raise ValueError(
         f"unknown backend {backend!r}: use 'aer', 'ideal', 'statevector' or a qiskit BaseSamplerV2"
     )
