@@ -14,7 +14,8 @@ from ..compile import Resources, belief_update_template
 from ..stats import SamplingStats
 from .costs import acceptance_probability, cost_limit, expected_cost, optimal_k
 from .engine import DEFAULT_MAX_QUERIES, BeliefQuery, CallInfo, rejection_sample, sample_many
-from .schedules import Exponential, Fixed, Optimal, Schedule, Warm, make_schedule
+from .noise import NoiseCalibration, NoiseSpec, calibrate, noisy_backend, total_variation
+from .schedules import Exponential, Fixed, NoiseAware, Optimal, Schedule, Warm, make_schedule
 
 __all__ = [
     "BeliefQuery",
@@ -22,17 +23,23 @@ __all__ = [
     "DEFAULT_MAX_QUERIES",
     "Exponential",
     "Fixed",
+    "NoiseAware",
+    "NoiseCalibration",
+    "NoiseSpec",
     "Optimal",
     "Schedule",
     "Warm",
     "acceptance_probability",
+    "calibrate",
     "cost_limit",
     "executed_resources",
     "expected_cost",
     "make_schedule",
+    "noisy_backend",
     "optimal_k",
     "rejection_sample",
     "sample_many",
+    "total_variation",
 ]
 
 
