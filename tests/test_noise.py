@@ -176,3 +176,16 @@ def test_fake_device_without_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "qiskit_ibm_runtime", None)
     with pytest.raises(ImportError, match=r"qbrl\[ibm\]"):
         noisy_backend(device="kingston")
+
+
+def test_cli_noise_flag(capsys):
+    import json
+
+    from qbrl.cli import main
+
+    rc = main(["run", "tiger", "--noise", "2e-3", "--schedule", "noise-aware", "--steps", "2", "--horizon", "1",
+               "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["agents"][0]["planner"]["schedule"].startswith("NoiseAware(calibration=")
+    assert main(["run", "tiger", "--noise", "2e-3", "--backend", "ideal", "--steps", "1"]) == 2
+    assert "cannot be combined" in capsys.readouterr().err

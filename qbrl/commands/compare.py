@@ -30,7 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     ddn = load(args.problem)
     kinds = [k.strip() for k in args.agents.split(",") if k.strip()]
-    agents = protocol_agents(args.protocol, kinds, ddn, budget=args.budget, **agent_options(args))
+    agents = protocol_agents(args.protocol, kinds, ddn, budget=args.budget, **agent_options(args, ddn))
     results = run_agents(agents, runs=args.runs, steps=args.steps, seed=args.seed,
                          progress=Progress("qbrl compare", enabled=args.progress))
     return report("compare", args, ddn, agents, results, protocol=args.protocol)

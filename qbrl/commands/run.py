@@ -48,7 +48,10 @@ def add_common_arguments(p: argparse.ArgumentParser, *, runs: int) -> None:
     p.add_argument("problem", help="bundled name (tiger, robot, gridworld), .pomdp path or random: spec")
     p.add_argument("--backend", default="aer",
                    help="quantum backend: aer (default), ideal (exact-distribution emulation of the circuits), statevector")
-    p.add_argument("--schedule", default="exponential", choices=["exponential", "warm", "optimal"],
+    p.add_argument("--noise", default=None, metavar="SPEC",
+                   help="run the circuits on a noisy Aer simulator: e2=..,e1=..,ro=.. (gate and readout errors), "
+                        "a two-qubit error (e1 = e2/10, readout 5*e2), or a fake IBM device name (ibm extra)")
+    p.add_argument("--schedule", default="exponential", choices=["exponential", "warm", "optimal", "noise-aware"],
                    help="Grover-power schedule of the quantum sampler (default exponential)")
     p.add_argument("--threads", type=int, default=None,
                    help="cap on Aer's threads (default: 1 below 16 qubits, Aer's own choice above)")
@@ -74,8 +77,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_common_arguments(p, runs=1)
 
 
-def agent_options(args: argparse.Namespace) -> dict:
-    """Keyword arguments of :func:`qbrl.experiments.make_agent` from the parsed flags."""
+def agent_options(args: argparse.Namespace, ddn: DynamicDecisionNetwork | None = None) -> dict:
+    """Keyword arguments of :func:`qbrl.experiments.make_agent` from the parsed flags (``ddn``
+    calibrates the noise-aware schedule under ``--noise``)."""
     for flag in ("horizon", "samples", "steps", "runs"):
         if getattr(args, flag) < 1 and flag != "steps":
             raise ValueError(f"--{flag} must be >= 1, got {getattr(args, flag)}")
@@ -83,9 +87,14 @@ def agent_options(args: argparse.Namespace) -> dict:
         raise ValueError(f"--steps must be >= 0, got {args.steps}")
     if args.seed < 0:
         raise ValueError(f"--seed must be >= 0, got {args.seed}")
+    backend, schedule = args.backend, args.schedule
+    if getattr(args, "noise", None):
+        from ..quantum.noise import noisy_options
+
+        backend, schedule = noisy_options(args.noise, ddn, backend=backend, schedule=schedule)
     return {
-        "horizon": args.horizon, "samples": args.samples, "backend": args.backend,
-        "schedule": args.schedule, "reward_samples": args.reward_samples,
+        "horizon": args.horizon, "samples": args.samples, "backend": backend,
+        "schedule": schedule, "reward_samples": args.reward_samples,
         "observation_samples": args.observation_samples, "threads": args.threads,
     }
 
@@ -126,7 +135,7 @@ def report(command: str, args: argparse.Namespace, ddn: DynamicDecisionNetwork, 
                           "queries": e.queries, "belief_queries": e.belief_stats.queries,
                           "accepted": e.belief_stats.accepted} for eps in results.values() for e in eps],
             "csv": args.out,
-        }))
+        }, default=str))
         return 0
     head = f"{ddn.name}: {args.runs} run(s) x {args.steps} steps, H={args.horizon}, l={args.samples}"
     if protocol:
@@ -151,7 +160,7 @@ def report(command: str, args: argparse.Namespace, ddn: DynamicDecisionNetwork, 
 
 def run(args: argparse.Namespace) -> int:
     ddn = load(args.problem)
-    agent = make_agent(args.agent, ddn, budget=args.budget, **agent_options(args))
+    agent = make_agent(args.agent, ddn, budget=args.budget, **agent_options(args, ddn))
     results = run_agents([agent], runs=args.runs, steps=args.steps, seed=args.seed,
                          progress=Progress("qbrl run", enabled=args.progress))
     return report("run", args, ddn, [agent], results)

@@ -45,6 +45,7 @@ __all__ = [
     "fake_device",
     "parse_noise",
     "backend_from_noise",
+    "noisy_options",
     "calibrate",
     "depolarizing_parameter",
     "empirical_distribution",
@@ -294,13 +295,14 @@ def _gate_fidelity(ops: dict, spec: NoiseSpec) -> float:
 
 
 def _device_spec(fake) -> NoiseSpec:
-    """Mean two-qubit, sx and readout errors over a device target's calibration data."""
+    """Median two-qubit, sx and readout errors over a device target's calibration data (the
+    median, not the mean: a few broken qubits or pairs report errors near 1)."""
     tgt = fake.target
 
     def mean_error(names):
         errs = [props.error for n in names if n in tgt.operation_names
                 for props in tgt[n].values() if props is not None and props.error is not None]
-        return float(np.mean(errs)) if errs else 0.0
+        return float(np.median(errs)) if errs else 0.0
 
     return NoiseSpec(error_2q=min(0.75, mean_error(["cz", "ecr", "cx"])), error_1q=min(0.5, mean_error(["sx", "x"])),
                      readout=min(0.5, mean_error(["measure"])))
@@ -312,7 +314,7 @@ def calibrate(ddn: DynamicDecisionNetwork, noise: Any, *, opt: int = 1) -> Noise
 
     One calibration serves all of a problem's queries: it takes the largest gate counts of B and
     of one G over all (action, observation) templates, so its bound is conservative for the
-    smaller ones. A fake device uses its mean gate and readout errors and the routed circuits.
+    smaller ones. A fake device uses its median gate and readout errors and the routed circuits.
     """
     target = None
     if isinstance(noise, NoisySampler):
@@ -399,3 +401,21 @@ def measure_k(ddn: DynamicDecisionNetwork, belief: Any, action: Any, observation
     return KPoint(k=int(k), p=float(p), shots=st.shots, accepted=st.accepted, queries=st.queries,
                   acceptance_ideal=float(acceptance_probability(k, p)),
                   tvd=total_variation(emp, post) if st.accepted else math.nan)
+
+
+def noisy_options(text: str, ddn: DynamicDecisionNetwork | None, *, backend: Any = "aer",
+                  schedule: Any = "exponential") -> tuple[NoisySampler, Any]:
+    """``(backend, schedule)`` for the CLI's ``--noise TEXT``: the noisy Aer sampler, and for
+    ``schedule="noise-aware"`` that schedule calibrated for ``ddn`` on it. Input errors raise
+    ``ValueError`` (a missing ``ibm`` extra included), so the CLI reports them in one line."""
+    if backend != "aer":
+        raise ValueError(f"--noise runs the circuits on a noisy Aer simulator; it cannot be combined with --backend {backend}")
+    try:
+        sampler = backend_from_noise(text)
+    except ImportError as exc:
+        raise ValueError(str(exc)) from None
+    if schedule == "noise-aware" and ddn is not None:
+        from .schedules import NoiseAware
+
+        schedule = NoiseAware(calibration=calibrate(ddn, sampler))
+    return sampler, schedule
