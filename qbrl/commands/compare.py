@@ -36,8 +36,8 @@ def run(args: argparse.Namespace) -> int:
     unknown = [k for k in kinds if k not in AGENT_KINDS]
     if unknown or not kinds:
         raise ValueError(f"--agents: unknown agent kind(s) {unknown or [args.agents]}; choose from {', '.join(AGENT_KINDS)}")
-    opts = agent_options(args)
     ddn = load(args.problem)
+    opts = agent_options(args, ddn)
     agents = protocol_agents(args.protocol, kinds, ddn, budget=args.budget, **opts)
     results = run_agents(agents, runs=args.runs, steps=args.steps, seed=args.seed,
                          progress=Progress("qbrl compare", enabled=args.progress))

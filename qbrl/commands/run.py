@@ -25,7 +25,7 @@ __all__ = ["HELP", "add_arguments", "run", "add_common_arguments", "agent_option
 # the choices of the flags (tests check them against qbrl.experiments and qbrl.quantum)
 AGENT_KINDS = ("exact", "classical", "quantum", "emulated")
 BACKENDS = ("aer", "ideal", "statevector")
-SCHEDULES = ("exponential", "warm", "optimal")
+SCHEDULES = ("exponential", "warm", "optimal", "noise-aware")
 RESULTS_DOC = "docs/results.md"
 
 
@@ -47,6 +47,9 @@ def add_common_arguments(p: argparse.ArgumentParser, *, runs: int) -> None:
     p.add_argument("--backend", default="aer", choices=BACKENDS,
                    help="quantum backend: aer (default; real circuits on Qiskit Aer), ideal (no circuit: the "
                    "circuits' exact distribution), statevector")
+    p.add_argument("--noise", default=None, metavar="SPEC",
+                   help="run the circuits on a noisy Aer simulator: e2=..,e1=..,ro=.. (gate and readout errors), "
+                        "a two-qubit error (e1 = e2/10, readout 5*e2), or a fake IBM device name (ibm extra)")
     p.add_argument("--schedule", default="exponential", choices=SCHEDULES,
                    help="Grover-power schedule of the quantum sampler (default exponential)")
     p.add_argument("--threads", type=int, default=None,
@@ -79,8 +82,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_common_arguments(p, runs=1)
 
 
-def agent_options(args: argparse.Namespace) -> dict:
-    """Keyword arguments of :func:`qbrl.experiments.make_agent` from the parsed flags."""
+def agent_options(args: argparse.Namespace, ddn: DynamicDecisionNetwork | None = None) -> dict:
+    """Keyword arguments of :func:`qbrl.experiments.make_agent` from the parsed flags (``ddn``
+    calibrates the noise-aware schedule under ``--noise``)."""
     for flag in ("horizon", "samples", "steps", "runs"):
         if getattr(args, flag) < 1 and flag != "steps":
             raise ValueError(f"--{flag} must be >= 1, got {getattr(args, flag)}")
@@ -92,9 +96,14 @@ def agent_options(args: argparse.Namespace) -> dict:
         v = getattr(args, flag, None)
         if v is not None and (v < 0 or (flag == "threads" and v < 1)):
             raise ValueError(f"--{flag.replace('_', '-')} must be >= {1 if flag == 'threads' else 0}, got {v}")
+    backend, schedule = args.backend, args.schedule
+    if getattr(args, "noise", None):
+        from ..quantum.noise import noisy_options
+
+        backend, schedule = noisy_options(args.noise, ddn, backend=backend, schedule=schedule)
     opts = {
-        "horizon": args.horizon, "samples": args.samples, "backend": args.backend,
-        "schedule": args.schedule, "reward_samples": args.reward_samples,
+        "horizon": args.horizon, "samples": args.samples, "backend": backend,
+        "schedule": schedule, "reward_samples": args.reward_samples,
         "observation_samples": args.observation_samples, "threads": args.threads,
     }
     if getattr(args, "memory_limit", None) is not None:
@@ -162,7 +171,7 @@ def report(command: str, args: argparse.Namespace, ddn: DynamicDecisionNetwork, 
                           "queries": e.queries, "belief_queries": e.belief_stats.queries,
                           "accepted": e.belief_stats.accepted} for eps in results.values() for e in eps],
             "csv": args.out,
-        }))
+        }, default=str))
         return 0
     head = f"{ddn.name}: {args.runs} run(s) x {args.steps} steps, H={args.horizon}, l={args.samples}"
     if protocol:
@@ -241,8 +250,8 @@ def run(args: argparse.Namespace) -> int:
     from ..problems import load
 
     check_out(args)
-    opts = agent_options(args)
     ddn = load(args.problem)
+    opts = agent_options(args, ddn)
     agent = make_agent(args.agent, ddn, budget=args.budget, **opts)
     results = run_agents([agent], runs=args.runs, steps=args.steps, seed=args.seed,
                          progress=Progress("qbrl run", enabled=args.progress))

@@ -365,7 +365,10 @@ def make_executor(backend: Any = "aer", *, target: Any = None, opt: int = 1, thr
                 "(qbrl then seeds every Aer job from rng=) or, for StatevectorSampler, a numpy Generator"
             )
         simulated = isinstance(backend, (AerSamplerV2, StatevectorSampler))
-        return SamplerExecutor(backend, target=target, opt=opt, cache=cache,
+        # a sampler may carry its own transpile target and label (qbrl.quantum.noise.noisy_backend)
+        target = getattr(backend, "qbrl_target", None) if target is None else target
+        label = getattr(backend, "qbrl_label", None)
+        return SamplerExecutor(backend, target=target, opt=opt, cache=cache, label=label,
                                memory_limit=memory_limit if simulated else float("inf"))
     raise ValueError(
         f"unknown backend {backend!r}: use one of {BACKENDS}, a qiskit BaseSamplerV2 or a qbrl Executor"
