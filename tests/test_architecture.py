@@ -52,3 +52,20 @@ def test_import_direction():
                 if top in LAYER and LAYER[top] > LAYER[own]:
                     bad.append(f"qbrl/{rel}.py imports {t} (layer {LAYER[top]} > {LAYER[own]})")
     assert not bad, "\n".join(bad)
+
+
+def test_no_upper_layer_caches_on_the_model():
+    """The network is a pure value: no layer stores derived data on it (each owns a
+    qbrl.derived.DerivedCache or a CompileCache); only model.py touches its own ``_own`` values."""
+    bad = []
+    for path in ROOT.rglob("*.py"):
+        if path.name == "model.py":
+            continue
+        text = path.read_text()
+        for needle in (".memo(", "._own", "._memo", "setattr(ddn", "ddn.__dict__"):
+            if needle in text:
+                bad.append(f"qbrl/{path.relative_to(ROOT)} uses {needle!r}")
+    assert not bad, "\n".join(bad)
+    from qbrl.model import DynamicDecisionNetwork
+
+    assert not hasattr(DynamicDecisionNetwork, "memo")
