@@ -32,6 +32,7 @@ import argparse
 import json
 import platform
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -92,8 +93,8 @@ def _ratio(a, b):
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--problem", default="tiger", help="problem of the top-level median_s (default tiger)")
-    ap.add_argument("--problems", default=",".join(DEFAULT_PROBLEMS),
-                    help="comma-separated problems for the per-problem table ('' for none)")
+    ap.add_argument("--problems", default=";".join(DEFAULT_PROBLEMS),
+                    help="';'-separated problems for the per-problem table ('' for none)")
     ap.add_argument("--horizon", type=int, default=2)
     ap.add_argument("--samples", type=int, default=5)
     ap.add_argument("--reps", type=int, default=50, help="timed decisions per agent (default 50)")
@@ -114,7 +115,8 @@ def main(argv: list[str] | None = None) -> int:
         "paper_code_over_classical": PAPER_TIGER_S / top["classical"] if args.problem == "tiger" else None,
     }
     problems = {}
-    for spec in [p for p in args.problems.split(",") if p]:
+    for spec in [p for p in args.problems.split(";") if p]:
+        print(f"bench_planner: {spec} ...", file=sys.stderr, flush=True)
         name = Path(spec).name if spec.lower().endswith(".pomdp") else spec
         t0 = time.perf_counter()
         res = {agent: time_agent(spec, agent, args) for agent in AGENTS}

@@ -28,6 +28,8 @@ are compiled once per network, action, observation, target and level, and only w
 
 from __future__ import annotations
 
+import functools
+import time
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
@@ -222,6 +224,65 @@ def _decode_into(out, groups, tpl, members, ints_per_row):
         out[i] = (np.asarray(accept, dtype=bool), np.asarray(vals, dtype=np.int64))
 
 
+@functools.cache
+def _assembling_simulator_class():
+    """``AerSimulator`` that converts each circuit to Aer's form once, not in every job.
+
+    Aer's ``run`` re-assembles every circuit (QuantumCircuit -> AerCircuit) in every job, which
+    costs about 2 ms per small circuit, more than simulating it. Our circuits are immutable and
+    cached (:class:`qbrl.compile.CompileCache`), so the assembled form is kept per circuit object
+    and only the parameter sets and the seed change between jobs. Jobs with a noise model, or
+    anything unusual, take Aer's own path. This relies on Aer's ``_execute_circuits_job`` steps
+    (qiskit-aer 0.15-0.18); the Aer tests compare the samples with exact inference.
+    """
+    import datetime
+
+    from qiskit_aer import AerSimulator
+    from qiskit_aer.backends.aer_compiler import assemble_circuits, generate_aer_config
+
+    class AssemblingAerSimulator(AerSimulator):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self._qbrl_assembled: dict[int, tuple] = {}
+
+        def _execute_circuits_job(self, circuits, parameter_binds, run_options, job_id="", format_result=True):
+            if (getattr(self.options, "noise_model", None) is not None or run_options.get("noise_model") is not None
+                    or self._target is not None or len({id(c) for c in circuits}) != len(circuits)):
+                return super()._execute_circuits_job(circuits, parameter_binds, run_options, job_id, format_result)
+            start = time.time()
+            aer_circuits, idx_maps = [], []
+            for c in circuits:
+                entry = self._qbrl_assembled.get(id(c))
+                if entry is None or entry[0] is not c:
+                    compiled, _ = self._compile([c], **run_options)
+                    (ac,), (im,) = assemble_circuits(compiled)
+                    entry = self._qbrl_assembled[id(c)] = (c, ac, im)
+                aer_circuits.append(entry[1])
+                idx_maps.append(entry[2])
+            if parameter_binds:
+                run_options["parameterizations"] = self._convert_binds(circuits, parameter_binds, idx_maps)
+            elif any(c.parameters for c in circuits):
+                return super()._execute_circuits_job(circuits, parameter_binds, run_options, job_id, format_result)
+            for i, ac in enumerate(aer_circuits):
+                ac.circ_id = i
+            config = generate_aer_config(circuits, self.options, **run_options)
+            metadata = {i: c.metadata for i, c in enumerate(circuits)}
+            output = self._execute_circuits(aer_circuits, None, config)
+            if not isinstance(output, dict):
+                raise RuntimeError("Aer simulation terminated without returning valid output")
+            output["job_id"] = job_id
+            output["date"] = datetime.datetime.now().isoformat()
+            output["backend_name"] = self.name
+            output["backend_version"] = self.configuration().backend_version
+            for result in output["results"]:
+                if "header" in result:
+                    result["header"]["metadata"] = metadata[result.pop("circ_id")]
+            output["time_taken"] = time.time() - start
+            return self._format_results(output) if format_result else output
+
+    return AssemblingAerSimulator
+
+
 class AerExecutor(CircuitExecutor):
     """Qiskit Aer's ``AerSimulator`` run directly; see the module docstring."""
 
@@ -231,10 +292,10 @@ class AerExecutor(CircuitExecutor):
                  cache: CompileCache | None = None, memory_limit: Any = None, **options: Any) -> None:
         super().__init__(target=list(AER_BASIS) if target is None else target, opt=opt, cache=cache,
                          memory_limit=memory_limit)
-        from qiskit_aer import AerSimulator
-
         self.threads = threads
-        self.simulator = AerSimulator(**options)
+        # fusion merges gates for wide circuits; on the small ones it costs more than it saves
+        self._options = dict(options)
+        self.simulator = _assembling_simulator_class()(**options)
 
     def run(self, groups, gen):
         merged = self._merge(groups)
@@ -253,6 +314,8 @@ class AerExecutor(CircuitExecutor):
         kw = {"parameter_binds": binds} if any(binds) else {}
         check_statevector_memory(max(c.num_qubits for c in circuits), limit=self.memory_limit)  # guard
         try:
+            if not wide and "fusion_enable" not in self._options:
+                kw["fusion_enable"] = False  # measured: fusion's set-up dominates small circuits
             result = self.simulator.run(circuits, shots=need, seed_simulator=seed_int(gen),
                                         max_parallel_threads=threads, **kw).result()
         except Exception as exc:  # surface backend failures with the circuits named

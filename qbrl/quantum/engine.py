@@ -277,16 +277,16 @@ _MAX_AHEAD = 64  # attempts per sample in one look-ahead round
 
 
 def _ahead_depth(r: _Run, pending: int) -> int:
-    """Attempts per pending sample this round: enough that all finish with probability ~7/8 when
-    P(e) is estimated (each attempt accepts with at least about P(e)), else doubling per round."""
+    """Attempts per pending sample this round: enough that all finish with probability ~7/8 if
+    each attempt accepted with probability min(P̂(e), 1/2) (an estimate of 1 may be a small-sample
+    one), and at least doubling with every look-ahead round the query has already had."""
     p = r.p_hint
-    if p and 0 < p < 1:
-        d = math.ceil(math.log(1 / (8 * pending)) / math.log1p(-p))
-    elif p:
-        d = 1
+    grow = 2 ** min(r.ahead_rounds, 6)
+    if p and p > 0:
+        d = math.ceil(math.log(1 / (8 * pending)) / math.log1p(-min(p, 0.5)))
     else:
-        d = 2 ** min(r.ahead_rounds, 6)
-    return int(min(max(d, 1), _MAX_AHEAD))
+        d = grow
+    return int(min(max(d, grow, 1), _MAX_AHEAD))
 
 
 def _plan_ahead(r: _Run, sched, gen) -> _Item | None:
@@ -300,7 +300,7 @@ def _plan_ahead(r: _Run, sched, gen) -> _Item | None:
     d = _ahead_depth(r, idx.size)
     # never look past the growth an exponential search needs: m ~ 3/sqrt(P(e)) with an estimate,
     # else twice the rounds' doubling; deeper attempts would add circuits that are never reached
-    m_cap = 3.0 / math.sqrt(r.p_hint) if r.p_hint else 2.0 ** (min(r.ahead_rounds, 9) + 1)
+    m_cap = 3.0 / math.sqrt(min(r.p_hint, 0.5)) if r.p_hint else 2.0 ** (min(r.ahead_rounds, 9) + 1)
     d = min(d, sched.ahead_limit(r.state, idx, m_cap))
     if d < 2:
         return None
