@@ -327,25 +327,9 @@ def test_belief_estimators_on_their_own():
 
 # ---------------------------------------------------------------------------------- end to end
 def _cassandra(path, n_states=60, n_actions=3, n_obs=12, seed=0):
-    """A random sparse Cassandra POMDP file (a few successors and observations per state)."""
-    g = np.random.default_rng(seed)
-    lines = ["discount: 0.95", "values: reward", f"states: {n_states}", f"actions: {n_actions}",
-             f"observations: {n_obs}", ""]
-    for a in range(n_actions):
-        lines.append(f"T: {a}")
-        for _ in range(n_states):
-            row = np.zeros(n_states)
-            row[g.choice(n_states, 3, replace=False)] = g.dirichlet(np.ones(3))
-            lines.append(" ".join(f"{x:.17g}" for x in row))
-        lines.append(f"O: {a}")
-        for _ in range(n_states):
-            row = np.zeros(n_obs)
-            row[g.choice(n_obs, 3, replace=False)] = g.dirichlet(np.ones(3))
-            lines.append(" ".join(f"{x:.17g}" for x in row))
-    for a in range(n_actions):
-        for s in range(n_states):
-            lines.append(f"R: {a} : {s} : * : * {int(g.integers(-3, 4))}")
-    path.write_text("\n".join(lines) + "\n")
+    from qbrl.problems.synthetic import sparse_pomdp_text
+
+    path.write_text(sparse_pomdp_text(n_states, n_actions, n_obs, seed=seed))
     return path
 
 
