@@ -265,7 +265,9 @@ class QueryTemplate:
     def decode(self, values: Any) -> np.ndarray:
         """Measured integers of register "meas" ``(n,)`` (or the register's ``BitArray``) -> query
         value indices ``(n, len(query))``."""
-        lay = self.layout.packed(self.measured_variables)
+        lay = self._profiles.get("packed")
+        if lay is None:
+            lay = self._profiles["packed"] = self.layout.packed(self.measured_variables)
         codes = lay.codes(bitarray_ints(values))
         lay.check_codes(codes)
         return codes

@@ -174,13 +174,16 @@ class CircuitExecutor:
         self.target, self.opt = target, opt
         self.cache = DEFAULT_CACHE if cache is None else cache
         self.memory_limit = memory_limit  # bytes (or "16GiB"); None: qbrl.guards.MEMORY_LIMIT
+        self._checked: dict[int, Any] = {}
         self._params: dict = {}
 
     def prepare(self, queries: list) -> None:
         pass
 
     def template(self, q):
-        check_belief_update_circuit(q.ddn, memory_limit=self.memory_limit)  # guard: before compiling
+        if id(q.ddn) not in self._checked:  # guard, once per network: before compiling
+            check_belief_update_circuit(q.ddn, memory_limit=self.memory_limit)
+            self._checked[id(q.ddn)] = q.ddn  # (kept alive so the id stays this network's)
         return belief_update_template(q.ddn, q.action, q.observation, cache=self.cache)
 
     def _merge(self, groups: list[Group]):
@@ -237,13 +240,39 @@ def _assembling_simulator_class():
     """
     import datetime
 
+    from qiskit.circuit import ParameterExpression
     from qiskit_aer import AerSimulator
     from qiskit_aer.backends.aer_compiler import assemble_circuits, generate_aer_config
+    from qiskit_aer.backends.aerbackend import AerConfig
 
     class AssemblingAerSimulator(AerSimulator):
         def __init__(self, *args, **kwargs):
             super().__init__(*args, **kwargs)
             self._qbrl_assembled: dict[int, tuple] = {}
+            self._qbrl_params: dict[int, tuple] = {}
+
+        def _convert_circuit_binds(self, circuit, binds, idx_map):
+            # Aer walks every instruction of every circuit in every job to find the Parameters;
+            # the positions are fixed per (cached) circuit, so find them once.
+            entry = self._qbrl_params.get(id(circuit))
+            if entry is None or entry[0] is not circuit:
+                slots = [((AerConfig.GLOBAL_PHASE_POS, -1), circuit.global_phase)]
+                for index, instruction in enumerate(circuit.data):
+                    if instruction.operation.is_parameterized():
+                        for bind_pos, param in enumerate(instruction.operation.params):
+                            slots.append(((idx_map[index] if idx_map else index, bind_pos), param))
+                slots = [(pos, prm) for pos, prm in slots
+                         if isinstance(prm, ParameterExpression) and prm.parameters]
+                entry = self._qbrl_params[id(circuit)] = (circuit, slots)
+            out = []
+            n_rows = len(next(iter(binds.values()))) if binds else 0
+            for pos, prm in entry[1]:
+                if prm in binds:
+                    out.append([pos, binds[prm]])
+                else:  # an expression of the belief Parameters: bound row by row, as Aer does
+                    rows = [{q: binds[q][i] for q in prm.parameters & binds.keys()} for i in range(n_rows)]
+                    out.append([pos, [float(prm.bind(r)) for r in rows]])
+            return out
 
         def _execute_circuits_job(self, circuits, parameter_binds, run_options, job_id="", format_result=True):
             if (getattr(self.options, "noise_model", None) is not None or run_options.get("noise_model") is not None
