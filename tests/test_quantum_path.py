@@ -16,7 +16,7 @@ from test_sampling import assert_matches
 
 import qbrl
 import qbrl.exact as ex
-import qbrl.quantum.engine as engine
+import qbrl.quantum.queries as queries
 from qbrl.compile import CompileCache, belief_update_template, count
 from qbrl.compile.resources import Profile, _is_op
 from qbrl.compile.targets import as_target, inverse_in_basis, transpile_to
@@ -173,7 +173,7 @@ def test_belief_query_runs_no_inference(monkeypatch):
     def boom(*a, **k):
         raise AssertionError("exact inference in the query path")
 
-    monkeypatch.setattr(engine, "evidence_probability", boom)
+    monkeypatch.setattr(queries, "evidence_probability", boom)
     d = qbrl.load("robot")
     qs = [BeliefQuery(d, d.initial_belief(), a, o, accepted=3) for a in range(2) for o in range(2)]
     out = sample_many(qs, backend="ideal", rng=0)

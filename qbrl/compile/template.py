@@ -38,20 +38,13 @@ from ..guards import check_circuit_size, check_grover_power
 from ..model import DynamicDecisionNetwork
 from .cache import DEFAULT_CACHE, CompileCache
 from .layout import Layout
-from .oracles import amplification_operator, evidence_oracle, wants_ancilla, zero_reflection
+from .oracles import amplification_operator, evidence_oracle, zero_reflection
+from .parts import NetworkPart, PartView, Pieces, cached_layout, cached_network_part
 from .resources import Profile, Resources, count, powers_depths
-from .stateprep import (
-    belief_codes,
-    belief_states,
-    belief_vectors,
-    network_layout,
-    parameter_values,
-    state_preparation,
-)
-from .targets import CompileTarget, as_target, check_opt, inverse_in_basis, transpile_to
+from .targets import CompileTarget, as_target, check_opt, transpile_to
 
 __all__ = [
-    "NetworkPart",
+    "NetworkPart",  # from .parts
     "QueryTemplate",
     "BeliefUpdateTemplate",
     "ObservationTemplate",
@@ -87,82 +80,6 @@ def _check_k(k: Any) -> int:
     return int(k)
 
 
-class NetworkPart:
-    """``B`` for (network, action, layout): built once, transpiled once per (target, level).
-
-    Shared by every template of the action over the same layout (every observation of a belief
-    update). ``piece("B")`` is the transpiled ``B``; ``piece("B_dg")`` its inverse, derived gate
-    by gate (:func:`~qbrl.compile.targets.inverse_in_basis`); ``profile(name)`` their exact
-    cost profiles.
-    """
-
-    def __init__(self, ddn: DynamicDecisionNetwork, action: int, layout: Layout) -> None:
-        self.ddn, self.action, self.layout = ddn, int(action), layout
-        self.B = state_preparation(ddn, self.action, layout)
-        self.belief_states = belief_states(ddn, layout)
-        self._codes = belief_codes(ddn, layout)
-        self._pieces: dict[tuple, QuantumCircuit] = {}
-        self._profiles: dict[tuple, Profile] = {}
-
-    def piece(self, name: str, tgt: CompileTarget, opt: int) -> QuantumCircuit:
-        key = (name, tgt.key, opt)
-        if key not in self._pieces:
-            if name == "B":
-                self._pieces[key] = transpile_to(self.B, tgt, opt)
-            elif name == "B_dg":
-                self._pieces[key] = inverse_in_basis(self.piece("B", tgt, opt), tgt, opt)
-            else:  # pragma: no cover - internal
-                raise KeyError(name)
-        return self._pieces[key]
-
-    def profile(self, name: str, tgt: CompileTarget, opt: int) -> Profile:
-        key = (name, tgt.key, opt)
-        if key not in self._profiles:
-            self._profiles[key] = Profile.of(self.piece(name, tgt, opt))
-        return self._profiles[key]
-
-    def parameter_table(self, beliefs: np.ndarray) -> np.ndarray:
-        """``(n, len(B.parameters))`` Parameter values for ``n`` validated beliefs (vectorised)."""
-        vec = belief_vectors(self.ddn, self.layout, beliefs, codes=self._codes)
-        return parameter_values(vec)
-
-
-def _network_part(cache: CompileCache, ddn: DynamicDecisionNetwork, action: int, layout: Layout) -> NetworkPart:
-    key = ("part", action, layout.variables, layout.ancilla is not None)
-    return cache.get(ddn, key, lambda: NetworkPart(ddn, action, layout))
-
-
-def _layout(cache: CompileCache, ddn: DynamicDecisionNetwork, targets: tuple[str, ...], ancilla: bool | None) -> Layout:
-    def build():
-        anc = ancilla
-        if anc is None:
-            anc = wants_ancilla(network_layout(ddn, targets).num_qubits)
-        return network_layout(ddn, targets, ancilla=bool(anc))
-
-    return cache.get(ddn, ("layout", targets, ancilla), build)
-
-
-class _Pieces:
-    """Circuits transpiled once per (target, level) and their profiles, for S_e and S_0."""
-
-    def __init__(self, circuit: QuantumCircuit) -> None:
-        self.circuit = circuit
-        self._t: dict[tuple, QuantumCircuit] = {}
-        self._p: dict[tuple, Profile] = {}
-
-    def piece(self, tgt: CompileTarget, opt: int) -> QuantumCircuit:
-        key = (tgt.key, opt)
-        if key not in self._t:
-            self._t[key] = transpile_to(self.circuit, tgt, opt)
-        return self._t[key]
-
-    def profile(self, tgt: CompileTarget, opt: int) -> Profile:
-        key = (tgt.key, opt)
-        if key not in self._p:
-            self._p[key] = Profile.of(self.piece(tgt, opt))
-        return self._p[key]
-
-
 class QueryTemplate:
     """B for ``query`` given (belief, action), on the pruned network; the belief is Parameters."""
 
@@ -175,8 +92,8 @@ class QueryTemplate:
         self.action = ddn.action_index(action)
         self.query = tuple(query)
         self.cache = DEFAULT_CACHE if cache is None else cache
-        self.layout: Layout = _layout(self.cache, ddn, tuple(targets or self.query), ancilla)
-        self.part = _network_part(self.cache, ddn, self.action, self.layout)
+        self.layout: Layout = cached_layout(self.cache, ddn, tuple(targets or self.query), ancilla)
+        self.part = cached_network_part(self.cache, ddn, self.action, self.layout)
         self.belief_states = self.part.belief_states
         self.B = self.part.B
         self.measured_variables: tuple[str, ...] = self.query
@@ -320,9 +237,9 @@ class BeliefUpdateTemplate(QueryTemplate):
         self.measured_variables = self.query + ddn.observations
         lay = self.layout
         self._s0 = self.cache.get(ddn, ("S_0", lay.variables, lay.ancilla is not None),
-                                  lambda: _Pieces(zero_reflection(lay)))
+                                  lambda: Pieces(zero_reflection(lay)))
         self._se = self.cache.get(ddn, ("S_e", lay.variables, lay.ancilla is not None, self.observation),
-                                  lambda: _Pieces(evidence_oracle(lay, self.evidence)))
+                                  lambda: Pieces(evidence_oracle(lay, self.evidence)))
         self._depths: dict[tuple, list[tuple[int, int]]] = {}
 
     @property
@@ -355,20 +272,24 @@ class BeliefUpdateTemplate(QueryTemplate):
 
     _NAMES = ("B", "S_e", "S_0", "G")
 
+    def _sources(self) -> dict:
+        """The pieces that are transpiled alone: component -> object with ``piece``/``profile``."""
+        return {"B": PartView(self.part, "B"), "S_e": self._se, "S_0": self._s0}
+
+    def _unknown(self, component: str) -> ValueError:
+        return ValueError(f"unknown component {component!r}; this template has {sorted(self._NAMES)}")
+
     def _piece(self, component: str, tgt: CompileTarget, opt: int) -> QuantumCircuit:
         self._remember(tgt)
-        if component == "B":
-            return self.part.piece("B", tgt, opt)
-        if component == "S_e":
-            return self._se.piece(tgt, opt)
-        if component == "S_0":
-            return self._s0.piece(tgt, opt)
+        src = self._sources().get(component)
+        if src is not None:
+            return src.piece(tgt, opt)
         if component == "G":
             key = ("G", tgt.key, opt)
             if key not in self._circuits:
                 self._circuits[key] = self._compose_g(tgt, opt)
             return self._circuits[key]
-        raise ValueError(f"unknown component {component!r}; this template has {sorted(self._NAMES)}")
+        raise self._unknown(component)
 
     def _compose_g(self, tgt: CompileTarget, opt: int) -> QuantumCircuit:
         """``G`` from transpiled pieces: S_e, then B†, S_0, B; global phase π (grover_operator's)."""
@@ -389,19 +310,16 @@ class BeliefUpdateTemplate(QueryTemplate):
             if key not in self._profiles:
                 self._profiles[key] = Profile.of(self._piece(component, tgt, opt))
             return self._profiles[key]
-        if component == "B":
-            return self.part.profile("B", tgt, opt)
-        if component == "S_e":
-            return self._se.profile(tgt, opt)
-        if component == "S_0":
-            return self._s0.profile(tgt, opt)
+        src = self._sources().get(component)
+        if src is not None:
+            return src.profile(tgt, opt)
         if component == "G":
             key = ("profile", "G", tgt.key, opt)
             if key not in self._profiles:
                 self._profiles[key] = (self._se.profile(tgt, opt).then(self.part.profile("B_dg", tgt, opt))
                                        .then(self._s0.profile(tgt, opt)).then(self.part.profile("B", tgt, opt)))
             return self._profiles[key]
-        raise ValueError(f"unknown component {component!r}; this template has {sorted(self._NAMES)}")
+        raise self._unknown(component)
 
     def p_evidence(self, belief: Any) -> float:
         """Exact P(e) = P(o | b, a) (:func:`qbrl.exact.evidence_probability`); sin²θ of the law."""

@@ -12,8 +12,8 @@ from typing import Any
 
 from ..compile import CompileCache, Resources, belief_update_template
 from ..stats import SamplingStats
+from .aer import AerExecutor
 from .backends import (
-    AerExecutor,
     Executor,
     IdealExecutor,
     SamplerExecutor,

@@ -8,7 +8,7 @@ resolved by :func:`make_executor`, at the edge), then handed every round with th
   conditional. Exact P(e) and posteriors are computed once per (belief, action, observation),
   vectorised over all queries of a call (:meth:`IdealExecutor.prepare`). The same distribution
   as executing the circuits; always labelled "ideal".
-- :class:`AerExecutor` (``"aer"``): Qiskit Aer's ``AerSimulator`` run directly. A round's groups
+- :class:`~qbrl.quantum.aer.AerExecutor` (``"aer"``, in :mod:`qbrl.quantum.aer`): Qiskit Aer's ``AerSimulator`` run directly. A round's groups
   that share (template, k) form ONE circuit whose belief Parameters carry every belief of the
   round as parameter sets (Aer's runtime parameter binding), all circuits of a round go in ONE
   ``run`` call with a fresh ``seed_simulator`` drawn from the caller's rng, and outcomes are read
@@ -28,8 +28,7 @@ are compiled once per network, action, observation, target and level, and only w
 
 from __future__ import annotations
 
-import functools
-import time
+import weakref
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
@@ -44,7 +43,7 @@ from ..rng import seed_int
 from .costs import acceptance_probability
 
 __all__ = [
-    "Group", "Executor", "IdealExecutor", "CircuitExecutor", "AerExecutor", "SamplerExecutor",
+    "Group", "Executor", "IdealExecutor", "CircuitExecutor", "SamplerExecutor",
     "StatevectorExecutor", "make_executor", "AER_BASIS", "BACKENDS", "JobInfo",
 ]
 
@@ -102,7 +101,14 @@ class IdealExecutor:
         self._cdf: dict = {}
 
     def prepare(self, queries: list) -> None:
-        """Exact P(e) and posterior of every distinct (belief, action, observation), vectorised."""
+        """Exact P(e) and posterior of every distinct (belief, action, observation) of a call,
+        vectorised. Laws are kept for the call only (beliefs rarely repeat across calls)."""
+        self._law.clear()
+        self._acc.clear()
+        self._cdf.clear()
+        self._fill(queries)
+
+    def _fill(self, queries: list) -> None:
         todo, keys, seen = [], [], set()
         for q in queries:
             key = (id(q.ddn), q.action, q.observation, q.belief_key)
@@ -123,10 +129,6 @@ class IdealExecutor:
                     raise impossible_evidence(ddn, todo[i].action, todo[i].observation, "; no circuit was run")
                 self._law[keys[i]] = (float(p[j]), post[j])
 
-    def p_exact(self, q) -> float:
-        """Exact P(e) of a prepared query."""
-        return self._law[(id(q.ddn), q.action, q.observation, q.belief_key)][0]
-
     def run(self, groups, gen):
         # Draws exactly what ``gen.random(shots) < sin²((2k+1)θ)`` then ``gen.choice(S, n, p=post)``
         # draw, in that order (choice with p is a search of its normalised CDF for uniforms), with
@@ -136,8 +138,8 @@ class IdealExecutor:
             q = g.query
             key = (id(q.ddn), q.action, q.observation, g.belief_key)
             law = self._law.get(key)
-            if law is None:
-                self.prepare([q])
+            if law is None:  # a query run without prepare()
+                self._fill([q])
                 law = self._law[key]
             p, post = law[0], law[1]
             acc = self._acc.get((p, g.k))
@@ -174,16 +176,17 @@ class CircuitExecutor:
         self.target, self.opt = target, opt
         self.cache = DEFAULT_CACHE if cache is None else cache
         self.memory_limit = memory_limit  # bytes (or "16GiB"); None: qbrl.guards.MEMORY_LIMIT
-        self._checked: dict[int, Any] = {}
+        self._checked: weakref.WeakSet = weakref.WeakSet()  # networks whose circuit size was checked
         self._params: dict = {}
 
     def prepare(self, queries: list) -> None:
-        pass
+        """Parameter rows are kept for one call (the beliefs of a call), not across calls."""
+        self._params.clear()
 
     def template(self, q):
-        if id(q.ddn) not in self._checked:  # guard, once per network: before compiling
+        if q.ddn not in self._checked:  # guard, once per network: before compiling
             check_belief_update_circuit(q.ddn, memory_limit=self.memory_limit)
-            self._checked[id(q.ddn)] = q.ddn  # (kept alive so the id stays this network's)
+            self._checked.add(q.ddn)
         return belief_update_template(q.ddn, q.action, q.observation, cache=self.cache)
 
     def _merge(self, groups: list[Group]):
@@ -221,155 +224,10 @@ class CircuitExecutor:
         return RuntimeError(f"{self.label} sampler job failed on circuits {names}: {exc}")
 
 
-def _decode_into(out, groups, tpl, members, ints_per_row):
+def decode_into(out, groups, tpl, members, ints_per_row):
     for i, row in members:
         accept, vals = tpl.decode(ints_per_row[row][: groups[i].shots])
         out[i] = (np.asarray(accept, dtype=bool), np.asarray(vals, dtype=np.int64))
-
-
-@functools.cache
-def _assembling_simulator_class():
-    """``AerSimulator`` that converts each circuit to Aer's form once, not in every job.
-
-    Aer's ``run`` re-assembles every circuit (QuantumCircuit -> AerCircuit) in every job, which
-    costs about 2 ms per small circuit, more than simulating it. Our circuits are immutable and
-    cached (:class:`qbrl.compile.CompileCache`), so the assembled form is kept per circuit object
-    and only the parameter sets and the seed change between jobs. Jobs with a noise model, or
-    anything unusual, take Aer's own path. This relies on Aer's ``_execute_circuits_job`` steps
-    (qiskit-aer 0.15-0.18); the Aer tests compare the samples with exact inference.
-    """
-    import datetime
-
-    from qiskit.circuit import ParameterExpression
-    from qiskit_aer import AerSimulator
-    from qiskit_aer.backends.aer_compiler import assemble_circuits, generate_aer_config
-    from qiskit_aer.backends.aerbackend import AerConfig
-
-    class AssemblingAerSimulator(AerSimulator):
-        def __init__(self, *args, **kwargs):
-            super().__init__(*args, **kwargs)
-            self._qbrl_assembled: dict[int, tuple] = {}
-            self._qbrl_params: dict[int, tuple] = {}
-
-        def _convert_circuit_binds(self, circuit, binds, idx_map):
-            # Aer walks every instruction of every circuit in every job to find the Parameters;
-            # the positions are fixed per (cached) circuit, so find them once.
-            entry = self._qbrl_params.get(id(circuit))
-            if entry is None or entry[0] is not circuit:
-                slots = [((AerConfig.GLOBAL_PHASE_POS, -1), circuit.global_phase)]
-                for index, instruction in enumerate(circuit.data):
-                    if instruction.operation.is_parameterized():
-                        for bind_pos, param in enumerate(instruction.operation.params):
-                            slots.append(((idx_map[index] if idx_map else index, bind_pos), param))
-                slots = [(pos, prm) for pos, prm in slots
-                         if isinstance(prm, ParameterExpression) and prm.parameters]
-                entry = self._qbrl_params[id(circuit)] = (circuit, slots)
-            out = []
-            n_rows = len(next(iter(binds.values()))) if binds else 0
-            for pos, prm in entry[1]:
-                if prm in binds:
-                    out.append([pos, binds[prm]])
-                else:  # an expression of the belief Parameters: bound row by row, as Aer does
-                    rows = [{q: binds[q][i] for q in prm.parameters & binds.keys()} for i in range(n_rows)]
-                    out.append([pos, [float(prm.bind(r)) for r in rows]])
-            return out
-
-        def _execute_circuits_job(self, circuits, parameter_binds, run_options, job_id="", format_result=True):
-            if (getattr(self.options, "noise_model", None) is not None or run_options.get("noise_model") is not None
-                    or self._target is not None or len({id(c) for c in circuits}) != len(circuits)):
-                return super()._execute_circuits_job(circuits, parameter_binds, run_options, job_id, format_result)
-            start = time.time()
-            aer_circuits, idx_maps = [], []
-            for c in circuits:
-                entry = self._qbrl_assembled.get(id(c))
-                if entry is None or entry[0] is not c:
-                    compiled, _ = self._compile([c], **run_options)
-                    (ac,), (im,) = assemble_circuits(compiled)
-                    entry = self._qbrl_assembled[id(c)] = (c, ac, im)
-                aer_circuits.append(entry[1])
-                idx_maps.append(entry[2])
-            if parameter_binds:
-                run_options["parameterizations"] = self._convert_binds(circuits, parameter_binds, idx_maps)
-            elif any(c.parameters for c in circuits):
-                return super()._execute_circuits_job(circuits, parameter_binds, run_options, job_id, format_result)
-            for i, ac in enumerate(aer_circuits):
-                ac.circ_id = i
-            config = generate_aer_config(circuits, self.options, **run_options)
-            metadata = {i: c.metadata for i, c in enumerate(circuits)}
-            output = self._execute_circuits(aer_circuits, None, config)
-            if not isinstance(output, dict):
-                raise RuntimeError("Aer simulation terminated without returning valid output")
-            output["job_id"] = job_id
-            output["date"] = datetime.datetime.now().isoformat()
-            output["backend_name"] = self.name
-            output["backend_version"] = self.configuration().backend_version
-            for result in output["results"]:
-                if "header" in result:
-                    result["header"]["metadata"] = metadata[result.pop("circ_id")]
-            output["time_taken"] = time.time() - start
-            return self._format_results(output) if format_result else output
-
-    return AssemblingAerSimulator
-
-
-class AerExecutor(CircuitExecutor):
-    """Qiskit Aer's ``AerSimulator`` run directly; see the module docstring."""
-
-    label = "aer"
-
-    def __init__(self, *, threads: int | None = None, target: Any = None, opt: int = 1,
-                 cache: CompileCache | None = None, memory_limit: Any = None, **options: Any) -> None:
-        super().__init__(target=list(AER_BASIS) if target is None else target, opt=opt, cache=cache,
-                         memory_limit=memory_limit)
-        self.threads = threads
-        # fusion merges gates for wide circuits; on the small ones it costs more than it saves
-        self._options = dict(options)
-        self.simulator = _assembling_simulator_class()(**options)
-
-    def run(self, groups, gen):
-        merged = self._merge(groups)
-        circuits, binds, counts_rows = [], [], []
-        need = max(g.shots for g in groups)
-        for _tpl, circ, table, _members in merged:
-            circuits.append(circ)
-            if table is None:
-                binds.append({})
-                counts_rows.append(1)
-            else:
-                binds.append({p: table[:, j].tolist() for j, p in enumerate(circ.parameters)})
-                counts_rows.append(table.shape[0])
-        wide = max(c.num_qubits for c in circuits) >= SMALL_QUBITS
-        threads = self.threads if self.threads else (0 if wide else 1)
-        kw = {"parameter_binds": binds} if any(binds) else {}
-        check_statevector_memory(max(c.num_qubits for c in circuits), limit=self.memory_limit)  # guard
-        try:
-            if not wide and "fusion_enable" not in self._options:
-                kw["fusion_enable"] = False  # measured: fusion's set-up dominates small circuits
-            result = self.simulator.run(circuits, shots=need, seed_simulator=seed_int(gen),
-                                        max_parallel_threads=threads, **kw).result()
-        except Exception as exc:  # surface backend failures with the circuits named
-            raise self._fail(groups, exc) from exc
-        if not result.success:
-            raise self._fail(groups, result.status)
-        sim_s = float(result.metadata.get("time_taken_execute", 0.0) or 0.0)
-        out: list = [None] * len(groups)
-        exp = 0
-        for (tpl, _circ, _table, members), n_rows in zip(merged, counts_rows):
-            want: dict[int, int] = {}
-            for i, row in members:
-                want[row] = max(want.get(row, 0), groups[i].shots)
-            ints = []
-            for row in range(n_rows):
-                data = result.results[exp + row].data.counts
-                keys = np.fromiter((int(k, 16) for k in data), dtype=np.int64, count=len(data))
-                cnt = np.fromiter(data.values(), dtype=np.int64, count=len(data))
-                take = gen.multivariate_hypergeometric(cnt, want.get(row, 0)) if want.get(row, 0) < need else cnt
-                shots = np.repeat(keys, take)
-                gen.shuffle(shots)
-                ints.append(shots)
-            exp += n_rows
-            _decode_into(out, groups, tpl, members, ints)
-        return out, JobInfo(pubs=sum(counts_rows), simulation_s=sim_s)
 
 
 class SamplerExecutor(CircuitExecutor):
@@ -408,7 +266,7 @@ class SamplerExecutor(CircuitExecutor):
             rows = 1 if table is None else table.shape[0]
             n_sets += rows
             ints = [bitarray_ints(arr[r] if table is not None else arr) for r in range(rows)]
-            _decode_into(out, groups, tpl, members, ints)
+            decode_into(out, groups, tpl, members, ints)
         return out, JobInfo(pubs=n_sets)
 
 
@@ -441,6 +299,8 @@ def make_executor(backend: Any = "aer", *, target: Any = None, opt: int = 1, thr
     if backend == "ideal":
         return IdealExecutor()
     if backend == "aer":
+        from .aer import AerExecutor
+
         return AerExecutor(threads=threads, target=target, opt=opt, cache=cache, memory_limit=memory_limit)
     if backend == "statevector":
         return StatevectorExecutor(target=target, opt=opt, cache=cache, memory_limit=memory_limit)

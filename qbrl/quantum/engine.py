@@ -33,125 +33,24 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
 from ..errors import BudgetExhausted
-from ..exact import dense_evidence_probability, evidence_probability, impossible_evidence
+from ..exact import impossible_evidence
 from ..guards import check_expected_queries
 from ..model import DynamicDecisionNetwork
 from ..rng import RngLike, as_generator
-from ..sampling import DEFAULT_MAX_QUERIES, check_stop_rule, structurally_impossible
+from ..sampling import DEFAULT_MAX_QUERIES, structurally_impossible
 from ..stats import SamplingStats
 from .backends import Group, make_executor
 from .costs import acceptance_probability, cost_limit
+from .queries import BeliefQuery, CallInfo, QueryResult, SampleBatch
 from .schedules import make_schedule
 
 __all__ = ["BeliefQuery", "CallInfo", "QueryResult", "SampleBatch", "sample_many", "rejection_sample",
-           "DEFAULT_MAX_QUERIES"]
-
-_UNSET = object()
-
-
-
-@dataclass(frozen=True, eq=False)
-class BeliefQuery:
-    """One belief update: samples of S_{t+1} given belief b, action a and observation o.
-
-    Give exactly one of ``accepted`` (samples wanted) and ``budget`` (queries to spend).
-    ``p_estimate`` is the caller's estimate of P(o | b, a), used by the cost-optimal schedule.
-    Building a query runs no inference: :attr:`p_exact` is computed on first use only.
-    """
-
-    ddn: DynamicDecisionNetwork
-    belief: Any
-    action: Any
-    observation: Any
-    accepted: int | None = None
-    budget: int | None = None
-    p_estimate: float | None = None
-    _p_exact: Any = field(default=_UNSET, repr=False)
-    _key: bytes = field(default=b"", repr=False)
-
-    def __post_init__(self):
-        d = self.ddn
-        object.__setattr__(self, "belief", d.validate_belief(self.belief))
-        object.__setattr__(self, "action", d.action_index(self.action))
-        object.__setattr__(self, "observation", d.observation_index(self.observation))
-        check_stop_rule(self.accepted, self.budget)
-        if self.p_estimate is not None and not 0 <= self.p_estimate <= 1:
-            raise ValueError(f"p_estimate must be in [0, 1], got {self.p_estimate}")
-        object.__setattr__(self, "_key", self.belief.tobytes())
-
-    @property
-    def belief_key(self) -> bytes:
-        """The belief's bytes: queries with equal keys share circuits' parameter sets."""
-        return self._key
-
-    @property
-    def p_dense(self) -> float | None:
-        """P(e) by one dot product where the network holds a dense P(o | s, a), else None (cached)."""
-        if self._p_exact is _UNSET:
-            object.__setattr__(self, "_p_exact", dense_evidence_probability(self.ddn, self.belief, self.action,
-                                                                            self.observation))
-        return self._p_exact
-
-    @property
-    def p_exact(self) -> float | None:
-        """Exact P(e) when the network is small enough to know it cheaply, else None."""
-        return self.p_dense
-
-    def exact_p_evidence(self) -> float:
-        """Exact P(e) by inference, whatever the network's size (may be slow on large ones)."""
-        p = self.p_dense
-        return evidence_probability(self.ddn, self.belief, self.action, self.observation) if p is None else p
-
-    @property
-    def label(self) -> str:
-        d = self.ddn
-        return f"{d.name}: action {d.action_labels[self.action]!r}, observation {d.observation_labels[self.observation]!r}"
-
-
-@dataclass(frozen=True)
-class CallInfo:
-    """Totals of one :func:`sample_many` call: rounds (= sampler jobs), PUBs, wall time, and the
-    backend's own simulation seconds (Aer's result metadata; 0 for the ideal backend)."""
-
-    rounds: int
-    jobs: int
-    pubs: int
-    wall_s: float
-    simulation_s: float = 0.0
-
-
-class QueryResult(NamedTuple):
-    """Samples ``(n, len(ddn.next_states))`` of one query and what they cost."""
-
-    samples: np.ndarray
-    stats: SamplingStats
-
-
-@dataclass(frozen=True, eq=False)
-class SampleBatch(Sequence):
-    """What :func:`sample_many` returns: one :class:`QueryResult` per query (it is a sequence of
-    them, so ``for samples, stats in batch`` works) and the call's :class:`CallInfo`."""
-
-    results: tuple[QueryResult, ...]
-    info: CallInfo
-
-    def __getitem__(self, i):
-        return self.results[i]
-
-    def __len__(self) -> int:
-        return len(self.results)
-
-    @property
-    def stats(self) -> SamplingStats:
-        """All queries' stats together."""
-        return SamplingStats.total([r.stats for r in self.results])
-
+           "DEFAULT_MAX_QUERIES"]  # the query and result types live in .queries
 
 class _Run:
     """Mutable per-query bookkeeping during one call."""
