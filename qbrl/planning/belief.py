@@ -1,0 +1,345 @@
+"""Belief-update estimators of the planner: b' = τ(b, a, o) for a batch of queries.
+
+One protocol (:class:`BeliefEstimator`) and its implementations: :class:`ExactBelief`,
+:class:`ClassicalRejection` (vectorised over the batch on dense networks) and
+:class:`QuantumRejection` (an executor and a schedule of :mod:`qbrl.quantum`); a batch's result
+is a :class:`BeliefBatch`. :func:`belief_updates` is the older functional form. Re-exported by
+:mod:`qbrl.planning.estimators`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from ..errors import BudgetExhausted
+from ..exact import belief_update, impossible_evidence
+from ..model import DynamicDecisionNetwork
+from ..sampling import rejection_sample
+from ..stats import SamplingStats
+from .tables import DenseTables, RowSampler
+
+__all__ = ["BeliefBatch", "BeliefEstimator", "ExactBelief", "ClassicalRejection", "QuantumRejection",
+           "make_belief_estimator", "belief_updates"]
+
+_MAX_BATCH = 1 << 20
+
+
+@dataclass(frozen=True, eq=False)
+class BeliefBatch:
+    """Result of one batched set of belief updates (``q`` queries).
+
+    ``posteriors (q, S)`` (empirical beliefs for sampled updates; a row with nothing accepted
+    carries the parent belief over, see ``accepted``), ``queries (q,)`` and ``accepted (q,)`` per
+    update, the sampler's own ``parts`` (quantum / generic classical; empty for the vectorised
+    classical path, whose cost is the counts above), ``wall_s`` and the executed ``gates``
+    (quantum only, else ``None``). :attr:`stats` sums it all up.
+    """
+
+    posteriors: np.ndarray
+    queries: np.ndarray
+    accepted: np.ndarray
+    parts: tuple[SamplingStats, ...]
+    gates: Any
+    wall_s: float = 0.0
+    method: str = "exact"
+
+    @property
+    def stats(self) -> SamplingStats:
+        if self.method == "exact":
+            return SamplingStats()
+        if self.parts:
+            return SamplingStats.total(self.parts)
+        return SamplingStats.classical(queries=int(self.queries.sum()), accepted=int(self.accepted.sum()),
+                                       wall_s=self.wall_s)
+
+
+# ---------------------------------------------------------------------------------- belief updates
+@runtime_checkable
+class BeliefEstimator(Protocol):
+    """How the planner estimates b' = τ(b, a, o) for a batch of queries.
+
+    ``updates(ddn, tables, beliefs, node, action, observation, *, accepted, budgets, p_estimates,
+    gen, max_queries, states)`` returns a :class:`BeliefBatch` for the queries
+    ``(node[i], action[i], observation[i])``: stop at ``accepted`` acceptances, or spend exactly
+    ``budgets[i]`` queries. ``name`` is what records and reports call it; ``sampled`` whether it
+    spends queries; ``describe()`` its settings as plain data.
+    """
+
+    name: str
+    sampled: bool
+
+    def updates(self, ddn: DynamicDecisionNetwork, tables: DenseTables | None, beliefs: np.ndarray,
+                node: np.ndarray, action: np.ndarray, observation: np.ndarray, *, accepted: int | None,
+                budgets: np.ndarray | None, p_estimates: np.ndarray | None, gen: np.random.Generator,
+                max_queries: int, states: RowSampler | None = None) -> BeliefBatch: ...
+
+    def describe(self) -> dict: ...
+
+
+def _empty(ddn: DynamicDecisionNetwork, method: str) -> BeliefBatch:
+    zeros = np.zeros(0, dtype=np.int64)
+    return BeliefBatch(np.empty((0, ddn.n_states)), zeros, zeros, (), None, 0.0, method)
+
+
+def _batch(beliefs, node, counts, spent, parts, gates, t0, method) -> BeliefBatch:
+    """Empirical beliefs from accepted counts; a row with nothing accepted keeps its parent."""
+    got = counts.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        post = counts / got[:, None]
+    empty = got == 0
+    if np.any(empty):
+        post[empty] = beliefs[node[empty]]
+    return BeliefBatch(post, spent.astype(np.int64), got.astype(np.int64), parts, gates,
+                       time.perf_counter() - t0, method)
+
+
+@dataclass(frozen=True)
+class ExactBelief:
+    """Exact belief updates (no queries)."""
+
+    name = "exact"
+    sampled = False
+
+    def updates(self, ddn, tables, beliefs, node, action, observation, *, accepted=None, budgets=None,
+                p_estimates=None, gen=None, max_queries=None, states=None) -> BeliefBatch:
+        if node.size == 0:
+            return _empty(ddn, self.name)
+        return _exact_updates(ddn, tables, beliefs, node, action, observation)
+
+    def describe(self) -> dict:
+        return {"belief": self.name}
+
+
+@dataclass(frozen=True)
+class ClassicalRejection:
+    """Classical rejection sampling: vectorised over the batch on dense networks."""
+
+    name = "classical"
+    sampled = True
+
+    def updates(self, ddn, tables, beliefs, node, action, observation, *, accepted=None, budgets=None,
+                p_estimates=None, gen=None, max_queries=10**7, states=None) -> BeliefBatch:
+        if node.size == 0:
+            return _empty(ddn, self.name)
+        t0 = time.perf_counter()
+        parts: tuple[SamplingStats, ...] = ()
+        if tables is not None:
+            counts, spent = _rejection_dense(
+                tables, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
+                gen=gen, max_queries=max_queries, ddn=ddn, states=states)
+        else:
+            counts, spent, parts = _rejection_generic(
+                ddn, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
+                gen=gen, max_queries=max_queries)
+        return _batch(beliefs, node, counts, spent, parts, None, t0, self.name)
+
+    def describe(self) -> dict:
+        return {"belief": self.name}
+
+
+@dataclass(frozen=True, eq=False)
+class QuantumRejection:
+    """Quantum rejection sampling with an executor (:mod:`qbrl.quantum.backends`) and a schedule.
+
+    All queries of a batch go to one :func:`qbrl.quantum.sample_many` call (one batched set of
+    rounds), each with its P̂(o | b, a) for the cost-optimal schedule. ``gates`` of the batch are
+    the executed B·G^k resources (basis cx, rz, sx, x), composed per template and k.
+    """
+
+    executor: Any
+    schedule: Any
+    name = "quantum"
+    sampled = True
+
+    @classmethod
+    def from_names(cls, backend: Any = "aer", schedule: Any = "exponential", *, threads: int | None = None,
+                   target: Any = None, opt: int = 1, memory_limit: Any = None) -> QuantumRejection:
+        """Resolve a backend name (or sampler) and a schedule name (or int k) once."""
+        from ..quantum import make_executor, make_schedule
+
+        return cls(make_executor(backend, target=target, opt=opt, threads=threads, memory_limit=memory_limit),
+                   make_schedule(schedule))
+
+    def updates(self, ddn, tables, beliefs, node, action, observation, *, accepted=None, budgets=None,
+                p_estimates=None, gen=None, max_queries=10**7, states=None) -> BeliefBatch:
+        if node.size == 0:
+            return _empty(ddn, self.name)
+        from ..quantum import BeliefQuery, sample_many
+
+        t0 = time.perf_counter()
+        q, S = node.size, ddn.n_states
+        queries = [
+            BeliefQuery(ddn, beliefs[node[i]].reshape(ddn.state_shape), int(action[i]), int(observation[i]),
+                        accepted=accepted, budget=None if budgets is None else int(budgets[i]),
+                        p_estimate=None if p_estimates is None else float(p_estimates[i]))
+            for i in range(q)
+        ]
+        results = sample_many(queries, schedule=self.schedule, backend=self.executor, rng=gen, max_queries=max_queries)
+        counts = np.zeros((q, S), dtype=np.int64)
+        spent = np.zeros(q, dtype=np.int64)
+        hist: dict[tuple[int, int], dict[int, int]] = {}
+        for i, (x, st) in enumerate(results):
+            if x.shape[0]:
+                counts[i] = np.bincount(np.ravel_multi_index(tuple(np.asarray(x, dtype=np.int64).T), ddn.state_shape),
+                                        minlength=S)
+            spent[i] = st.queries
+            h = hist.setdefault((int(action[i]), int(observation[i])), {})
+            for k, c in st.k_histogram:
+                h[k] = h.get(k, 0) + c
+        parts = tuple(r.stats for r in results)
+        return _batch(beliefs, node, counts, spent, parts, self._gates(ddn, hist), t0, self.name)
+
+    def _gates(self, ddn, hist) -> Any:
+        """Σ over templates and k of shots(k) · resources(B·G^k), composed (no circuit built)."""
+        from ..compile import Resources, belief_update_template
+
+        cache = getattr(self.executor, "cache", None)
+        terms = []
+        for (a, o), h in hist.items():
+            tpl = belief_update_template(ddn, a, o, cache=cache)
+            terms.extend((shots, tpl.amplified_resources(k)) for k, shots in sorted(h.items()))
+        return Resources.weighted_sum(terms)
+
+    def describe(self) -> dict:
+        return {"belief": self.name, "backend": getattr(self.executor, "label", type(self.executor).__name__),
+                "schedule": getattr(self.schedule, "name", str(self.schedule))}
+
+
+def make_belief_estimator(belief: Any = "exact", *, backend: Any = "aer", schedule: Any = "exponential",
+                          threads: int | None = None, memory_limit: Any = None) -> BeliefEstimator:
+    """A :class:`BeliefEstimator` from a name ("exact", "classical", "quantum") or an estimator
+    object (returned as is); ``backend``/``schedule``/``threads`` configure "quantum"."""
+    if not isinstance(belief, str):
+        if isinstance(belief, BeliefEstimator):
+            return belief
+        raise TypeError(f"belief must be a name or a BeliefEstimator, got {type(belief).__name__}")
+    if belief == "exact":
+        return ExactBelief()
+    if belief == "classical":
+        return ClassicalRejection()
+    if belief == "quantum":
+        return QuantumRejection.from_names(backend, schedule, threads=threads, memory_limit=memory_limit)
+    raise ValueError(f"unknown belief estimator {belief!r}: use 'exact', 'classical', 'quantum' or a BeliefEstimator")
+
+
+def belief_updates(
+    ddn: DynamicDecisionNetwork, tables: DenseTables | None, beliefs: np.ndarray,
+    node: np.ndarray, action: np.ndarray, observation: np.ndarray, *,
+    method: Any, accepted: int | None = None, budgets: np.ndarray | None = None,
+    p_estimates: np.ndarray | None = None, gen: np.random.Generator,
+    backend: Any = "aer", schedule: Any = "exponential", max_queries: int = 10**7,
+    states: RowSampler | None = None, threads: int | None = None, memory_limit: Any = None,
+) -> BeliefBatch:
+    """τ(b_node, a, o) for each query ``(node[i], action[i], observation[i])`` in one batch.
+
+    The older functional form: ``method`` is a name ("exact", "classical", "quantum", resolved
+    here with ``backend``/``schedule``/``threads``) or a :class:`BeliefEstimator`; see
+    :meth:`BeliefEstimator.updates`. The planner resolves its estimator once and calls it directly.
+    """
+    est = make_belief_estimator(method, backend=backend, schedule=schedule, threads=threads,
+                                memory_limit=memory_limit)
+    return est.updates(ddn, tables, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
+                       p_estimates=p_estimates, gen=gen, max_queries=max_queries, states=states)
+
+
+def _impossible(ddn: DynamicDecisionNetwork, a: int, o: int):
+    return impossible_evidence(ddn, a, o)
+
+
+def _exact_updates(ddn, tables, beliefs, node, action, observation) -> BeliefBatch:
+    q = node.size
+    if tables is not None:
+        joint = np.einsum("qs,qst->qt", beliefs[node], tables.K[action, :, :, observation])
+        z = joint.sum(axis=1)
+        bad = np.flatnonzero(~(z > 0))
+        if bad.size:
+            raise _impossible(ddn, int(action[bad[0]]), int(observation[bad[0]]))
+        post = joint / z[:, None]
+    else:
+        post = np.stack([
+            belief_update(ddn, beliefs[i], int(a), int(o)).reshape(-1)
+            for i, a, o in zip(node, action, observation)
+        ])
+    zeros = np.zeros(q, dtype=np.int64)
+    return BeliefBatch(post, zeros, zeros, (), None, 0.0, "exact")
+
+
+def _rejection_dense(tables, beliefs, node, action, observation, *, accepted, budgets, gen,
+                     max_queries, ddn, states=None):
+    """Vectorised classical rejection sampling of many queries; returns (counts (q, S), spent (q,))."""
+    q, S = node.size, tables.n_states
+    p = np.einsum("qs,qs->q", beliefs[node], tables.O[action, :, observation])
+    bad = np.flatnonzero(~(p > 0))
+    if bad.size:
+        raise _impossible(ddn, int(action[bad[0]]), int(observation[bad[0]]))
+    states = states or RowSampler(beliefs)
+    by_count = accepted is not None
+    target = np.full(q, accepted, dtype=np.int64) if by_count else np.asarray(budgets, dtype=np.int64)
+    got = np.zeros(q, dtype=np.int64)
+    spent = np.zeros(q, dtype=np.int64)
+    counts = np.zeros(q * S, dtype=np.int64)
+    pending = np.flatnonzero(target > 0)
+    while pending.size:
+        room = max_queries - spent[pending]
+        if by_count:
+            need = target[pending] - got[pending]
+            size = np.ceil(1.1 * need / p[pending]).astype(np.int64) + 16
+        else:
+            size = target[pending] - spent[pending]
+        size = np.minimum(np.minimum(size, _MAX_BATCH), room)
+        if np.any(size <= 0):
+            i = int(pending[np.argmax(size <= 0)])
+            raise BudgetExhausted(
+                f"rejection sampling hit max_queries={max_queries} with {int(got[i])} of {int(target[i])} "
+                f"samples accepted (observation {ddn.observation_labels[int(observation[i])]!r}, "
+                f"action {ddn.action_labels[int(action[i])]!r})",
+                stats=SamplingStats.classical(queries=int(spent.sum()), accepted=int(got.sum())),
+            )
+        seg = np.repeat(np.arange(pending.size), size)  # position in `pending` of every draw
+        qid = pending[seg]
+        u = gen.random((3, seg.size))
+        s = states.draw(node[qid], u[0])
+        a = action[qid]
+        s2 = tables.transition_sampler.draw(a * S + s, u[1])
+        acc = u[2] < tables.Z[a, s, s2, observation[qid]]
+        add = size.copy()
+        if by_count:
+            starts = np.concatenate(([0], np.cumsum(size)[:-1]))
+            csum = np.cumsum(acc)
+            before = np.where(starts > 0, csum[starts - 1], 0)
+            rank = csum - before[seg]  # acceptances so far within the query's draws
+            need_rep = need[seg]
+            keep = acc & (rank <= need_rep)
+            done = np.flatnonzero(acc & (rank == need_rep))
+            add[seg[done]] = done - starts[seg[done]] + 1  # queries up to the l-th acceptance
+        else:
+            keep = acc
+        counts += np.bincount(qid[keep] * S + s2[keep], minlength=q * S)
+        got += np.bincount(qid[keep], minlength=q)
+        spent[pending] += add
+        left = (got[pending] < target[pending]) if by_count else (spent[pending] < target[pending])
+        pending = pending[left]
+    return counts.reshape(q, S), spent
+
+
+def _rejection_generic(ddn, beliefs, node, action, observation, *, accepted, budgets, gen, max_queries):
+    q, S = node.size, ddn.n_states
+    counts = np.zeros((q, S), dtype=np.int64)
+    spent = np.zeros(q, dtype=np.int64)
+    parts = []
+    for i in range(q):
+        b = beliefs[node[i]].reshape(ddn.state_shape)
+        kw = {"accepted": accepted} if accepted is not None else {"budget": int(budgets[i])}
+        x, st = rejection_sample(ddn, b, int(action[i]), int(observation[i]), rng=gen,
+                                 max_queries=max_queries, **kw)
+        if x.shape[0]:
+            counts[i] = np.bincount(np.ravel_multi_index(tuple(x.T), ddn.state_shape), minlength=S)
+        spent[i] = st.queries
+        parts.append(st)
+    return counts, spent, tuple(parts)
+
+
