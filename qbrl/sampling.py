@@ -5,9 +5,13 @@ Samples are integer arrays of value indices, never DataFrames. Column orders:
 - :func:`direct_sample` returns every non-action variable, columns :func:`sample_columns`:
   ``states + next_states + observations + rewards`` (the action is given, not sampled);
 - :func:`rejection_sample` returns the accepted values of the next-state variables,
-  shape ``(n, len(ddn.next_states))`` in ``ddn.next_states`` order (the belief-update query).
+  shape ``(n, len(ddn.next_states))`` in ``ddn.next_states`` order (the belief-update query);
+- :func:`weighted_sample` (likelihood weighting, the bootstrap particle update) returns
+  next-state particles in the same order with their weights P(o | parents).
 
-Costs: every generated joint sample is one query (a k = 0 attempt of quantum rejection sampling).
+Costs: every generated joint sample is one query (a k = 0 attempt of quantum rejection sampling),
+weighted or not. Rejection sampling's effective samples are its accepted ones; likelihood
+weighting's are its effective sample size ESS = (Σw)²/Σw² (``SamplingStats.ess``).
 """
 
 from __future__ import annotations
@@ -34,6 +38,9 @@ __all__ = [
     "DEFAULT_MAX_QUERIES",
     "structurally_impossible",
     "check_stop_rule",
+    "weighted_sample",
+    "weighted_belief",
+    "effective_sample_size",
 ]
 
 DEFAULT_MAX_QUERIES = 10**7
@@ -54,6 +61,7 @@ class _Plan:
         col = {n: i for i, n in enumerate(ddn.states + names)}
         self.col = col
         self.steps = []
+        self.probs: list[np.ndarray] = []  # (rows, card) CPT rows, for likelihood weights
         for n in names:
             parents, table = ddn.cpt_given_action(n, a)
             card = table.shape[-1]
@@ -61,9 +69,15 @@ class _Plan:
             cards = table.shape[:-1]
             strides = [int(math.prod(cards[i + 1 :])) for i in range(len(cards))]
             self.steps.append((col[n], [col[p] for p in parents], strides, np.ascontiguousarray(cum)))
+            self.probs.append(np.ascontiguousarray(table.reshape(-1, card)))
 
-    def draw(self, belief_cdf: np.ndarray, shape: tuple[int, ...], n: int, gen: np.random.Generator):
+    def draw(self, belief_cdf: np.ndarray, shape: tuple[int, ...], n: int, gen: np.random.Generator,
+             evidence: dict[int, int] | None = None):
+        """``n`` ancestral samples ``(n, states + names)``; with ``evidence`` ({column: value}) those
+        columns are clamped and ``(samples, weights)`` returned, the weight of a sample being the
+        product of its evidence CPT entries (likelihood weighting)."""
         out = np.empty((n, len(self.col)), dtype=np.int64)  # (n, states + names)
+        weights = np.ones(n) if evidence is not None else None
         joint = np.searchsorted(belief_cdf, gen.random(n), side="right")
         np.minimum(joint, belief_cdf.size - 1, out=joint)  # guard rounding at the top end
         if len(shape) == 1:
@@ -78,11 +92,16 @@ class _Plan:
                     rows = rows + out[:, pc] * st
             else:
                 rows = np.zeros(n, dtype=np.int64)
+            if evidence is not None and c in evidence:
+                v = evidence[c]
+                out[:, c] = v
+                weights *= self.probs[j][rows, v]
+                continue
             if cum.shape[1] == 1:
                 out[:, c] = u[:, j] >= cum[rows, 0]
             else:
                 out[:, c] = (u[:, j, None] >= cum[rows]).sum(axis=1)
-        return out
+        return out if evidence is None else (out, weights)
 
 
 def _plan(ddn: DynamicDecisionNetwork, a: int, names: tuple[str, ...]) -> _Plan:
@@ -244,3 +263,137 @@ def empirical_belief(ddn: DynamicDecisionNetwork, samples: np.ndarray) -> np.nda
     joint = np.ravel_multi_index(tuple(s.T), ddn.state_shape)
     counts = np.bincount(joint, minlength=ddn.n_states).astype(float)
     return (counts / counts.sum()).reshape(ddn.state_shape)
+
+
+def effective_sample_size(weights: Any) -> float:
+    """ESS = (Σw)² / Σw² of non-negative ``weights`` (0 when every weight is 0)."""
+    w = np.asarray(weights, dtype=float).reshape(-1)
+    s2 = float(np.dot(w, w))
+    return float(w.sum()) ** 2 / s2 if s2 > 0 else 0.0
+
+
+def _first_reaching(s1: np.ndarray, s2: np.ndarray, target: int) -> int | None:
+    """First index i with s1[i]² >= target · s2[i] (ESS reached), or None."""
+    hit = np.flatnonzero((s2 > 0) & (s1 * s1 >= target * s2 * (1 - 1e-12)))
+    return int(hit[0]) if hit.size else None
+
+
+def weighted_sample(
+    ddn: DynamicDecisionNetwork,
+    belief: Any,
+    action: Any,
+    observation: Any,
+    *,
+    accepted: int | None = None,
+    budget: int | None = None,
+    rng: RngLike = None,
+    max_queries: int = DEFAULT_MAX_QUERIES,
+) -> tuple[np.ndarray, np.ndarray, SamplingStats]:
+    """Weighted samples of S_{t+1} given (belief, action, observation): likelihood weighting.
+
+    Each query draws s ~ belief and every non-evidence variable of the slice ancestrally (s' from
+    the transition), clamps the observation variables to ``observation`` and weights the sample by
+    the product of their CPT entries, P(o | parents). The self-normalised weighted particles
+    estimate the posterior (:func:`weighted_belief`); their effective sample size
+    ESS = (Σw)²/Σw² (:func:`effective_sample_size`) is what a fair cost comparison divides by:
+    near-deterministic observations give ESS ≈ n · P(o), noisy ones ESS close to n.
+
+    Stop rules (give exactly one): ``accepted=l`` draws until ESS >= l, counting queries up to the
+    first draw that reaches it; ``budget=Q`` draws exactly Q samples (ESS possibly 0).
+    ``max_queries`` caps the work (:class:`qbrl.BudgetExhausted`, with the stats so far); an
+    observation known to be impossible raises :class:`qbrl.ImpossibleEvidence` before sampling.
+
+    Returns ``(particles, weights, stats)``: the draws with positive weight, particles
+    ``(n, len(ddn.next_states))`` in ``ddn.next_states`` order, weights ``(n,)`` (unnormalised),
+    and ``stats`` (``SamplingStats.weighted``: queries = draws, accepted = positive weights,
+    ``ess``).
+
+    >>> import qbrl
+    >>> tiger = qbrl.load("tiger")
+    >>> x, w, st = weighted_sample(tiger, tiger.initial_belief(), "listen", "hear-left", budget=100, rng=0)
+    >>> st.queries, st.accepted == x.shape[0] == w.shape[0], 0 < st.ess <= st.accepted
+    (100, True, True)
+    """
+    check_stop_rule(accepted, budget)
+    if int(max_queries) != max_queries or max_queries < 1:
+        raise ValueError(f"max_queries must be a positive int, got {max_queries!r}")
+    if budget is not None and budget > max_queries:
+        raise ValueError(f"budget={budget} exceeds max_queries={max_queries}")
+    t0 = time.perf_counter()
+    gen = as_generator(rng)
+    a = ddn.action_index(action)
+    o = ddn.observation_index(observation)
+    b = ddn.validate_belief(belief)
+    cdf = _cdf(b)
+    wanted = ddn.observation_values(o)
+    p_exact = evidence_probability(ddn, b, a, o) if transition_kernel(ddn, a) is not None else None
+    if p_exact == 0.0 or structurally_impossible(ddn, a, wanted):
+        raise impossible_evidence(ddn, a, o)
+    plan = _plan(ddn, a, _query_names(ddn))
+    evidence = {plan.col[n]: int(wanted[n]) for n in ddn.observations}
+    qcols = [plan.col[n] for n in ddn.next_states]
+
+    xs: list[np.ndarray] = []
+    ws: list[np.ndarray] = []
+    queries = 0
+    s1 = s2 = 0.0
+    seen = 0
+    while True:
+        if accepted is not None:
+            ess = s1 * s1 / s2 if s2 > 0 else 0.0
+            if accepted == 0 or ess >= accepted * (1 - 1e-12):
+                break
+            rate = ess / queries if ess > 0 else (p_exact or 0.0)
+            size = math.ceil(1.2 * (accepted - ess) / rate) + 16 if rate > 0 else 1024 * 4**seen
+        else:
+            size = budget - queries
+            if size == 0:
+                break
+        size = min(size, _MAX_BATCH, max_queries - queries)
+        if size <= 0:
+            raise BudgetExhausted(
+                f"likelihood weighting hit max_queries={max_queries} with ESS {s1 * s1 / s2 if s2 else 0.0:.3g} "
+                f"of {accepted} (observation {ddn.observation_labels[o]!r}, action {ddn.action_labels[a]!r})",
+                stats=_weighted_stats(queries, ws, t0),
+                samples=np.concatenate(xs) if xs else np.empty((0, len(qcols)), dtype=np.int64),
+            )
+        out, w = plan.draw(cdf, ddn.state_shape, size, gen, evidence)
+        seen += 1
+        if accepted is not None:
+            stop = _first_reaching(s1 + np.cumsum(w), s2 + np.cumsum(w * w), accepted)
+            if stop is not None:
+                out, w, size = out[: stop + 1], w[: stop + 1], stop + 1
+        queries += size
+        s1 += float(w.sum())
+        s2 += float(np.dot(w, w))
+        keep = w > 0
+        xs.append(out[keep][:, qcols])
+        ws.append(w[keep])
+    x = np.concatenate(xs) if xs else np.empty((0, len(qcols)), dtype=np.int64)
+    w = np.concatenate(ws) if ws else np.empty(0)
+    return x, w, _weighted_stats(queries, ws, t0)
+
+
+def _weighted_stats(queries: int, ws: list[np.ndarray], t0: float) -> SamplingStats:
+    w = np.concatenate(ws) if ws else np.empty(0)
+    ess = min(effective_sample_size(w), float(w.size))
+    return SamplingStats.weighted(queries=queries, nonzero=int(w.size), ess=ess, wall_s=time.perf_counter() - t0)
+
+
+def weighted_belief(ddn: DynamicDecisionNetwork, samples: np.ndarray, weights: Any) -> np.ndarray:
+    """The self-normalised weighted belief Σ w_i δ(s_i) / Σ w_i of state samples ``(n, len(ddn.states))``.
+
+    Raises ``ValueError`` when the weights sum to 0 (no particle carries weight) or do not match.
+    """
+    s = np.asarray(samples, dtype=np.int64)
+    w = np.asarray(weights, dtype=float).reshape(-1)
+    if s.ndim != 2 or s.shape[1] != len(ddn.states):
+        raise ValueError(f"samples must have shape (n, {len(ddn.states)}), got {s.shape}")
+    if w.shape[0] != s.shape[0] or np.any(~np.isfinite(w)) or np.any(w < 0):
+        raise ValueError(f"weights must be {s.shape[0]} finite non-negative numbers")
+    total = float(w.sum())
+    if not total > 0:
+        raise ValueError("a weighted belief needs a positive total weight")
+    joint = np.ravel_multi_index(tuple(s.T), ddn.state_shape)
+    mass = np.bincount(joint, weights=w, minlength=ddn.n_states)
+    return (mass / total).reshape(ddn.state_shape)

@@ -32,8 +32,11 @@ class SamplingStats:
     k_histogram: sorted ``(k, shots)`` pairs; see :attr:`k_counts` for a dict.
     simulation_s: seconds the backend itself reported simulating (Aer's result metadata), a
         part of ``wall_s``; 0 where nothing was simulated or the backend does not say.
-    backend: which engine produced the samples ("classical", "aer", "ideal", ...);
+    backend: which engine produced the samples ("classical", "aer", "ideal", "weighted", ...);
         merged records join distinct names with "+".
+    ess: effective samples of likelihood weighting, Σ over the merged records of each update's
+        (Σw)²/Σw²; 0 for the rejection samplers, whose effective samples are their accepted
+        ones (see :attr:`effective_samples`).
     """
 
     queries: int = 0
@@ -46,10 +49,11 @@ class SamplingStats:
     k_histogram: tuple[tuple[int, int], ...] = field(default=())
     backend: str = ""
     simulation_s: float = 0.0
+    ess: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            if f.name in ("k_histogram", "backend", "wall_s", "simulation_s"):
+            if f.name in ("k_histogram", "backend", "wall_s", "simulation_s", "ess"):
                 continue
             v = getattr(self, f.name)
             if int(v) != v or v < 0:
@@ -57,6 +61,9 @@ class SamplingStats:
             object.__setattr__(self, f.name, int(v))
         if self.wall_s < 0:
             raise ValueError(f"SamplingStats.wall_s must be >= 0, got {self.wall_s}")
+        if not (self.ess >= 0 and self.ess <= self.accepted * (1 + 1e-9)):
+            raise ValueError(f"SamplingStats.ess must lie in [0, accepted={self.accepted}], got {self.ess!r}")
+        object.__setattr__(self, "ess", float(self.ess))
         hist = self.k_histogram
         if isinstance(hist, Mapping):
             hist = tuple(sorted((int(k), int(c)) for k, c in hist.items() if c))
@@ -91,6 +98,26 @@ class SamplingStats:
         """The k histogram as a dict ``{k: shots}``."""
         return dict(self.k_histogram)
 
+    @classmethod
+    def weighted(cls, *, queries: int, nonzero: int, ess: float, wall_s: float = 0.0) -> SamplingStats:
+        """Stats of likelihood weighting: ``queries`` weighted draws (k = 0 attempts), ``nonzero``
+        of them with a positive weight (``accepted``), effective sample size ``ess``."""
+        return cls(
+            queries=queries, accepted=nonzero, shots=queries, wall_s=wall_s,
+            k_histogram=((0, queries),) if queries else (), backend="weighted", ess=ess,
+        )
+
+    @property
+    def effective_samples(self) -> float:
+        """Effective samples: the ESS for likelihood weighting, the accepted samples otherwise."""
+        return self.ess if "weighted" in self.backend.split("+") else float(self.accepted)
+
+    @property
+    def queries_per_effective(self) -> float:
+        """Queries per effective sample (inf if there is none): the cost unit the samplers share."""
+        e = self.effective_samples
+        return self.queries / e if e > 0 else float("inf")
+
     @property
     def queries_per_accepted(self) -> float:
         """Queries spent per accepted sample (inf if nothing was accepted)."""
@@ -114,7 +141,7 @@ class SamplingStats:
             shots=sum(p.shots for p in parts), grover_iterations=sum(p.grover_iterations for p in parts),
             sampler_jobs=sum(p.sampler_jobs for p in parts), circuits=sum(p.circuits for p in parts),
             wall_s=sum(p.wall_s for p in parts), k_histogram=tuple(sorted(hist.items())), backend="+".join(names),
-            simulation_s=sum(p.simulation_s for p in parts),
+            simulation_s=sum(p.simulation_s for p in parts), ess=sum(p.ess for p in parts),
         )
 
     def __add__(self, other: SamplingStats) -> SamplingStats:
@@ -140,6 +167,7 @@ class SamplingStats:
             "k_histogram": {str(k): c for k, c in self.k_histogram},
             "backend": self.backend,
             "simulation_s": self.simulation_s,
+            "ess": self.ess,
         }
 
 

@@ -19,8 +19,8 @@ GOLDEN = json.loads(DATA.read_text())
 
 
 def _strip(d):
-    if isinstance(d, dict):
-        return {k: _strip(v) for k, v in d.items() if k not in STRUCTURE}
+    if isinstance(d, dict):  # "ess" came later: 0 for every sampler the golden file pins
+        return {k: _strip(v) for k, v in d.items() if k not in STRUCTURE and not (k == "ess" and v == 0)}
     return d
 
 

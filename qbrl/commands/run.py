@@ -17,13 +17,13 @@ if TYPE_CHECKING:  # the heavy layers are imported in run(), so --help stays fas
     from ..experiments.progress import Progress as _ProgressType
     from ..model import DynamicDecisionNetwork
 
-HELP = "run one lookahead agent (exact, classical, quantum, emulated) on a hidden-state simulation"
+HELP = "run one lookahead agent (exact, classical, weighted, quantum, emulated) on a hidden-state simulation"
 
 __all__ = ["HELP", "add_arguments", "run", "add_common_arguments", "agent_options", "Progress",
            "report", "write_csv", "check_out", "AGENT_KINDS", "BACKENDS", "SCHEDULES"]
 
 # the choices of the flags (tests check them against qbrl.experiments and qbrl.quantum)
-AGENT_KINDS = ("exact", "classical", "quantum", "emulated")
+AGENT_KINDS = ("exact", "classical", "weighted", "quantum", "emulated")
 BACKENDS = ("aer", "ideal", "statevector")
 SCHEDULES = ("exponential", "warm", "optimal", "noise-aware")
 RESULTS_DOC = "docs/results.md"
@@ -218,6 +218,9 @@ def explain(args: argparse.Namespace, results: Mapping[str, Sequence[Episode]]) 
         "above 1 the quantum agent paid less, below 1 it paid more). c_l/q_l = the paper's ideal ratio from "
         "exact probabilities of the agent's trees (no circuit overhead).",
     ]
+    if "weighted" in {e.kind for eps in results.values() for e in eps[:1]}:
+        lines.append("weighted: likelihood weighting; its l is an effective sample size (Σw)²/Σw², and its cost "
+                     "ratio uses queries per effective sample.")
     names = list(results)
     ref = "classical" if "classical" in results else None
     for name in names:

@@ -5,6 +5,9 @@ Agents, by kind:
 - ``exact``: every estimator exact — the quality ceiling; spends no queries.
 - ``classical``: n direct samples for E[r | b, a], m for P(o | b, a), classical rejection
   sampling for belief updates (l accepted samples, or a query budget).
+- ``weighted``: as classical, but belief updates by likelihood weighting (weighted particles
+  until their effective sample size reaches l, or a query budget): the best classical sampler
+  where observations are noisy.
 - ``quantum``: as classical, but belief updates by quantum rejection sampling on a backend
   (``aer`` by default, ``ideal`` on request) with a schedule.
 - ``emulated``: the paper's own protocol — the *classical* agent given round(l · c_l / q_l)
@@ -37,7 +40,7 @@ from ..sampling import DEFAULT_MAX_QUERIES
 
 __all__ = ["AGENT_KINDS", "PROTOCOLS", "Agent", "make_agent", "protocol_agents"]
 
-AGENT_KINDS = ("exact", "classical", "quantum", "emulated")
+AGENT_KINDS = ("exact", "classical", "weighted", "quantum", "emulated")
 PROTOCOLS = ("samples", "budget", "emulated")
 
 
@@ -142,7 +145,7 @@ def make_agent(
         planner = LookaheadPlanner(ddn, horizon, belief="classical", **common)
         pilot = LookaheadPlanner(ddn, horizon, discount=discount, **tree)
         return Agent(name or "emulated", kind, planner, base_samples=int(samples), pilot=pilot)
-    belief = "classical" if kind == "classical" else "quantum"
+    belief = kind
     extra = ({"backend": backend, "schedule": schedule, "threads": threads, "memory_limit": memory_limit}
              if kind == "quantum" else {})
     planner = LookaheadPlanner(ddn, horizon, belief=belief, budget=budget, **common, **extra)

@@ -73,8 +73,10 @@ class AgentSummary:
 
 
 def _per_accepted(ep: Episode) -> float:
+    """Belief-update queries per effective sample (accepted samples; ESS for weighting)."""
     st = ep.belief_stats
-    return st.queries / st.accepted if st.accepted else float("nan")
+    e = st.effective_samples
+    return st.queries / e if e > 0 else float("nan")
 
 
 def _ideal(ep: Episode) -> float:
@@ -115,7 +117,7 @@ STEP_COLUMNS = (
     "q_value", "reward_queries", "observation_queries", "belief_queries", "belief_accepted",
     "shots", "grover_iterations", "sampler_jobs", "update_queries", "update_accepted",
     "belief_samples", "c_l", "q_l", "c_l_exact", "q_l_exact", "emulation_ratio", "gates_cx",
-    "gates_ops", "belief_reset", "plan_wall_s",
+    "gates_ops", "belief_reset", "plan_wall_s", "belief_effective", "update_effective",
 )
 
 
@@ -144,6 +146,7 @@ def step_rows(ddn: DynamicDecisionNetwork, episode: Episode) -> list[dict]:
             "c_l_exact": s.plan.c_l_exact, "q_l_exact": s.plan.q_l_exact,
             "emulation_ratio": s.emulation_ratio, "gates_cx": _gate(s.plan.gates, "cx"),
             "gates_ops": _gate(s.plan.gates, "size"), "belief_reset": s.belief_reset,
-            "plan_wall_s": s.plan.wall_s,
+            "plan_wall_s": s.plan.wall_s, "belief_effective": b.effective_samples,
+            "update_effective": s.update.effective_samples,
         })
     return rows

@@ -1,9 +1,10 @@
 """Belief-update estimators of the planner: b' = τ(b, a, o) for a batch of queries.
 
 One protocol (:class:`BeliefEstimator`) and its implementations: :class:`ExactBelief`,
-:class:`ClassicalRejection` (vectorised over the batch on dense networks) and
-:class:`QuantumRejection` (an executor and a schedule of :mod:`qbrl.quantum`); a batch's result
-is a :class:`BeliefBatch`. :func:`belief_updates` is the older functional form. Re-exported by
+:class:`ClassicalRejection` (vectorised over the batch on dense networks),
+:class:`WeightedParticles` (likelihood weighting, the best classical sampler where observations
+are noisy; vectorised likewise) and :class:`QuantumRejection` (an executor and a schedule of
+:mod:`qbrl.quantum`); a batch's result is a :class:`BeliefBatch`. :func:`belief_updates` is the older functional form. Re-exported by
 :mod:`qbrl.planning.estimators`.
 """
 
@@ -18,11 +19,12 @@ import numpy as np
 from ..errors import BudgetExhausted
 from ..exact import belief_update, impossible_evidence
 from ..model import DynamicDecisionNetwork
-from ..sampling import rejection_sample
+from ..sampling import rejection_sample, weighted_sample
 from ..stats import SamplingStats
 from .tables import DenseTables, RowSampler
 
-__all__ = ["BeliefBatch", "BeliefEstimator", "ExactBelief", "ClassicalRejection", "QuantumRejection",
+__all__ = ["BeliefBatch", "BeliefEstimator", "ExactBelief", "ClassicalRejection", "WeightedParticles",
+           "QuantumRejection",
            "make_belief_estimator", "belief_updates"]
 
 _MAX_BATCH = 1 << 20
@@ -32,11 +34,14 @@ _MAX_BATCH = 1 << 20
 class BeliefBatch:
     """Result of one batched set of belief updates (``q`` queries).
 
-    ``posteriors (q, S)`` (empirical beliefs for sampled updates; a row with nothing accepted
-    carries the parent belief over, see ``accepted``), ``queries (q,)`` and ``accepted (q,)`` per
-    update, the sampler's own ``parts`` (quantum / generic classical; empty for the vectorised
-    classical path, whose cost is the counts above), ``wall_s`` and the executed ``gates``
-    (quantum only, else ``None``). :attr:`stats` sums it all up.
+    ``posteriors (q, S)`` (empirical beliefs for sampled updates, self-normalised weighted ones
+    for likelihood weighting; a row with nothing accepted carries the parent belief over, see
+    ``accepted``), ``queries (q,)`` and ``accepted (q,)`` per update (weighting: draws with a
+    positive weight), ``ess (q,)`` the effective sample sizes (weighting only, else ``None``:
+    effective samples are the accepted ones), the sampler's own ``parts`` (quantum / generic
+    classical; empty for the vectorised classical paths, whose cost is the counts above),
+    ``wall_s`` and the executed ``gates`` (quantum only, else ``None``). :attr:`stats` sums it
+    all up.
     """
 
     posteriors: np.ndarray
@@ -46,6 +51,12 @@ class BeliefBatch:
     gates: Any
     wall_s: float = 0.0
     method: str = "exact"
+    ess: np.ndarray | None = None
+
+    @property
+    def effective(self) -> np.ndarray:
+        """Effective samples per update: ``ess`` for weighting, ``accepted`` otherwise."""
+        return self.accepted.astype(float) if self.ess is None else self.ess
 
     @property
     def stats(self) -> SamplingStats:
@@ -53,6 +64,10 @@ class BeliefBatch:
             return SamplingStats()
         if self.parts:
             return SamplingStats.total(self.parts)
+        if self.ess is not None:
+            return SamplingStats.weighted(queries=int(self.queries.sum()), nonzero=int(self.accepted.sum()),
+                                          ess=min(float(self.ess.sum()), float(self.accepted.sum())),
+                                          wall_s=self.wall_s)
         return SamplingStats.classical(queries=int(self.queries.sum()), accepted=int(self.accepted.sum()),
                                        wall_s=self.wall_s)
 
@@ -141,6 +156,47 @@ class ClassicalRejection:
         return {"belief": self.name}
 
 
+@dataclass(frozen=True)
+class WeightedParticles:
+    """Likelihood weighting (the bootstrap particle update): s ~ b, s' ~ T(s, a), weight P(o | s, s', a).
+
+    Every draw is one query; the posterior is the self-normalised weighted histogram of s', and
+    downstream nodes of the tree (and the agent's next belief) use it as their belief. The stop
+    rule ``accepted=l`` means an effective sample size ESS = (Σw)²/Σw² of at least l, so that its
+    queries per effective sample compare with rejection sampling's queries per accepted sample; a
+    budget spends exactly its draws. Vectorised over the batch on dense networks, else
+    :func:`qbrl.sampling.weighted_sample` per query.
+    """
+
+    name = "weighted"
+    sampled = True
+
+    def updates(self, ddn, tables, beliefs, node, action, observation, *, accepted=None, budgets=None,
+                p_estimates=None, gen=None, max_queries=10**7, states=None) -> BeliefBatch:
+        if node.size == 0:
+            return _empty(ddn, self.name)
+        t0 = time.perf_counter()
+        if tables is not None:
+            mass, spent, nonzero, ess = _weighted_dense(
+                tables, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
+                gen=gen, max_queries=max_queries, ddn=ddn, states=states)
+        else:
+            mass, spent, nonzero, ess = _weighted_generic(
+                ddn, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
+                gen=gen, max_queries=max_queries)
+        total = mass.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            post = mass / total[:, None]
+        empty = ~(total > 0)
+        if np.any(empty):
+            post[empty] = beliefs[node[empty]]
+        return BeliefBatch(post, spent.astype(np.int64), nonzero.astype(np.int64), (), None,
+                           time.perf_counter() - t0, self.name, ess=ess)
+
+    def describe(self) -> dict:
+        return {"belief": self.name}
+
+
 @dataclass(frozen=True, eq=False)
 class QuantumRejection:
     """Quantum rejection sampling with an executor (:mod:`qbrl.quantum.backends`) and a schedule.
@@ -211,7 +267,7 @@ class QuantumRejection:
 
 def make_belief_estimator(belief: Any = "exact", *, backend: Any = "aer", schedule: Any = "exponential",
                           threads: int | None = None, memory_limit: Any = None) -> BeliefEstimator:
-    """A :class:`BeliefEstimator` from a name ("exact", "classical", "quantum") or an estimator
+    """A :class:`BeliefEstimator` from a name ("exact", "classical", "weighted", "quantum") or an estimator
     object (returned as is); ``backend``/``schedule``/``threads`` configure "quantum"."""
     if not isinstance(belief, str):
         if isinstance(belief, BeliefEstimator):
@@ -221,9 +277,12 @@ def make_belief_estimator(belief: Any = "exact", *, backend: Any = "aer", schedu
         return ExactBelief()
     if belief == "classical":
         return ClassicalRejection()
+    if belief == "weighted":
+        return WeightedParticles()
     if belief == "quantum":
         return QuantumRejection.from_names(backend, schedule, threads=threads, memory_limit=memory_limit)
-    raise ValueError(f"unknown belief estimator {belief!r}: use 'exact', 'classical', 'quantum' or a BeliefEstimator")
+    raise ValueError(f"unknown belief estimator {belief!r}: use 'exact', 'classical', 'weighted', 'quantum' "
+                     "or a BeliefEstimator")
 
 
 def belief_updates(
@@ -343,3 +402,100 @@ def _rejection_generic(ddn, beliefs, node, action, observation, *, accepted, bud
     return counts, spent, tuple(parts)
 
 
+
+
+def _weighted_dense(tables, beliefs, node, action, observation, *, accepted, budgets, gen, max_queries, ddn,
+                    states=None):
+    """Vectorised likelihood weighting of many queries.
+
+    Returns ``(mass (q, S), spent (q,), nonzero (q,), ess (q,))``: the weight on each s', the
+    draws, the draws with positive weight and the effective sample size (Σw)²/Σw² per query.
+    """
+    q, S = node.size, tables.n_states
+    p = np.einsum("qs,qs->q", beliefs[node], tables.O[action, :, observation])
+    bad = np.flatnonzero(~(p > 0))
+    if bad.size:
+        raise _impossible(ddn, int(action[bad[0]]), int(observation[bad[0]]))
+    states = states or RowSampler(beliefs)
+    by_ess = accepted is not None
+    target = np.full(q, accepted, dtype=np.int64) if by_ess else np.asarray(budgets, dtype=np.int64)
+    s1 = np.zeros(q)
+    s2 = np.zeros(q)
+    spent = np.zeros(q, dtype=np.int64)
+    nonzero = np.zeros(q, dtype=np.int64)
+    mass = np.zeros(q * S)
+    pending = np.flatnonzero(target > 0)
+    while pending.size:
+        room = max_queries - spent[pending]
+        if by_ess:
+            ess = np.where(s2[pending] > 0, s1[pending] ** 2 / np.where(s2[pending] > 0, s2[pending], 1.0), 0.0)
+            seen = spent[pending]
+            rate = np.where(ess > 0, ess / np.maximum(seen, 1), p[pending])
+            size = np.ceil(1.2 * (target[pending] - ess) / rate).astype(np.int64) + 16
+        else:
+            size = target[pending] - spent[pending]
+        size = np.minimum(np.minimum(size, _MAX_BATCH), room)
+        if np.any(size <= 0):
+            i = int(pending[np.argmax(size <= 0)])
+            raise BudgetExhausted(
+                f"likelihood weighting hit max_queries={max_queries} with ESS "
+                f"{(s1[i] ** 2 / s2[i] if s2[i] else 0.0):.3g} "
+                f"of {int(target[i])} (observation {ddn.observation_labels[int(observation[i])]!r}, "
+                f"action {ddn.action_labels[int(action[i])]!r})",
+                stats=SamplingStats.weighted(queries=int(spent.sum()), nonzero=int(nonzero.sum()),
+                                             ess=0.0),
+            )
+        seg = np.repeat(np.arange(pending.size), size)  # position in `pending` of every draw
+        qid = pending[seg]
+        u = gen.random((2, seg.size))
+        s = states.draw(node[qid], u[0])
+        a = action[qid]
+        s2_ = tables.transition_sampler.draw(a * S + s, u[1])
+        w = tables.Z[a, s, s2_, observation[qid]]
+        add = size.copy()
+        keep = np.ones(seg.size, dtype=bool)
+        starts = np.concatenate(([0], np.cumsum(size)[:-1]))
+        if by_ess:
+            c1, c2 = np.cumsum(w), np.cumsum(w * w)
+            b1 = np.where(starts > 0, c1[starts - 1], 0.0)
+            b2 = np.where(starts > 0, c2[starts - 1], 0.0)
+            t1 = s1[qid] + c1 - b1[seg]  # running Σw and Σw² of each query
+            t2 = s2[qid] + c2 - b2[seg]
+            reach = (t2 > 0) & (t1 * t1 >= target[qid] * t2 * (1 - 1e-12))
+            hit = np.flatnonzero(reach)
+            first_seg, first = np.unique(seg[hit], return_index=True)
+            stop = np.full(pending.size, np.iinfo(np.int64).max)
+            stop[first_seg] = hit[first]
+            keep = np.arange(seg.size) <= stop[seg]
+            add[first_seg] = hit[first] - starts[first_seg] + 1  # queries up to the draw reaching ESS = l
+        wk = np.where(keep, w, 0.0)
+        mass += np.bincount(qid * S + s2_, weights=wk, minlength=q * S)
+        s1 += np.bincount(qid, weights=wk, minlength=q)
+        s2 += np.bincount(qid, weights=wk * wk, minlength=q)
+        nonzero += np.bincount(qid[keep & (w > 0)], minlength=q)
+        spent[pending] += add
+        if by_ess:
+            ess = np.where(s2[pending] > 0, s1[pending] ** 2 / np.where(s2[pending] > 0, s2[pending], 1.0), 0.0)
+            left = ess < target[pending] * (1 - 1e-12)
+        else:
+            left = spent[pending] < target[pending]
+        pending = pending[left]
+    ess = np.where(s2 > 0, s1 ** 2 / np.where(s2 > 0, s2, 1.0), 0.0)
+    return mass.reshape(q, S), spent, nonzero, np.minimum(ess, nonzero)
+
+
+def _weighted_generic(ddn, beliefs, node, action, observation, *, accepted, budgets, gen, max_queries):
+    q, S = node.size, ddn.n_states
+    mass = np.zeros((q, S))
+    spent = np.zeros(q, dtype=np.int64)
+    nonzero = np.zeros(q, dtype=np.int64)
+    ess = np.zeros(q)
+    for i in range(q):
+        b = beliefs[node[i]].reshape(ddn.state_shape)
+        kw = {"accepted": accepted} if accepted is not None else {"budget": int(budgets[i])}
+        x, w, st = weighted_sample(ddn, b, int(action[i]), int(observation[i]), rng=gen,
+                                   max_queries=max_queries, **kw)
+        if x.shape[0]:
+            mass[i] = np.bincount(np.ravel_multi_index(tuple(x.T), ddn.state_shape), weights=w, minlength=S)
+        spent[i], nonzero[i], ess[i] = st.queries, st.accepted, st.ess
+    return mass, spent, nonzero, ess

@@ -27,6 +27,7 @@ from .belief import (
     ClassicalRejection,
     ExactBelief,
     QuantumRejection,
+    WeightedParticles,
     belief_updates,
     make_belief_estimator,
 )
@@ -38,6 +39,7 @@ __all__ = [
     "ExactBelief",
     "ClassicalRejection",
     "QuantumRejection",
+    "WeightedParticles",
     "make_belief_estimator",
     "reward_estimates",
     "observation_estimates",

@@ -45,7 +45,7 @@ __all__ = ["LookaheadPlanner", "BeliefUpdate", "REWARD_METHODS", "OBSERVATION_ME
 
 REWARD_METHODS = ("exact", "direct")
 OBSERVATION_METHODS = ("exact", "direct")
-BELIEF_METHODS = ("exact", "classical", "quantum")
+BELIEF_METHODS = ("exact", "classical", "weighted", "quantum")
 TIE_TOL = 1e-9
 QUANTUM_BACKENDS = ("aer", "ideal", "statevector")
 
@@ -84,10 +84,13 @@ class LookaheadPlanner:
     ddn: the network. horizon: H >= 1. discount: γ, ``None`` for the network's own.
     reward: "exact" or "direct" (mean of n direct samples).
     observation: "exact" or "direct" (frequencies of m direct samples).
-    belief: "exact", "classical" (rejection sampling) or "quantum" (quantum rejection sampling on
-        ``backend`` with ``schedule``), or a :class:`~qbrl.planning.estimators.BeliefEstimator`
-        object (e.g. ``QuantumRejection(executor, schedule)``); names are resolved once, here.
-        A sampled update is the empirical belief of its samples.
+    belief: "exact", "classical" (rejection sampling), "weighted" (likelihood weighting: l is
+        the effective sample size to reach, and the update is the self-normalised weighted
+        histogram of its particles, which the tree's deeper nodes and the agent use as their
+        belief) or "quantum" (quantum rejection sampling on ``backend`` with ``schedule``), or a
+        :class:`~qbrl.planning.estimators.BeliefEstimator` object (e.g.
+        ``QuantumRejection(executor, schedule)``); names are resolved once, here. A rejection-
+        sampled update is the empirical belief of its samples.
     samples: the counts of the sampled estimators: one int for all (n = m = l), or a mapping
         ``{"reward": n, "observation": m, "belief": l}``.
     budget: ``None`` (stop at l accepted samples), an int (every belief update spends exactly
@@ -206,7 +209,7 @@ class LookaheadPlanner:
         logs: list[UpdateLog] = []
         root_obs = None
         for d in range(self.horizon):
-            states = RowSampler(beliefs) if tables is not None and (n or m or self.belief == "classical") else None
+            states = RowSampler(beliefs) if tables is not None and (n or m or self.belief in ("classical", "weighted")) else None
             r_hat, q, w = rewards(ddn, tables, beliefs, n=n, gen=gen, states=states)
             spent["reward"][0] += q
             spent["reward"][1] += w
