@@ -101,8 +101,9 @@ class LookaheadPlanner:
         int k or a :class:`~qbrl.quantum.schedules.Schedule`.
     max_queries: cap per belief update (:class:`qbrl.BudgetExhausted` beyond it).
     threads: cap on Aer's threads (``None``: 1 thread below 16 qubits, Aer's own choice above).
-    max_tree_size: :meth:`plan` refuses a tree of more than this many nodes, (|A|·|Ω|)^H
-        (:func:`qbrl.guards.check_tree_size`, default 10^6).
+    max_tree_size: :meth:`plan` refuses a tree of more than this many nodes, (|A|·|Ω|)^H, where
+        |Ω| is min(|Ω|, m) for the direct observation estimator (m samples branch on at most m
+        observations) (:func:`qbrl.guards.check_tree_size`, default 10^6).
     memory_limit: statevector memory cap of the simulated circuits (bytes or ``"16GiB"``; default
         4 GiB, :func:`qbrl.guards.check_statevector_memory`).
     """
@@ -199,7 +200,9 @@ class LookaheadPlanner:
         """Build the tree from ``belief`` and return the decision (see the module docstring)."""
         t0 = time.perf_counter()
         ddn, gen = self.ddn, as_generator(rng)
-        check_tree_size(ddn.n_actions, ddn.n_observations, self.horizon, limit=self.max_tree_size)  # guard
+        m_obs = self.samples["observation"]  # m direct samples branch on at most m observations
+        branches = ddn.n_observations if m_obs is None else min(ddn.n_observations, m_obs)
+        check_tree_size(ddn.n_actions, branches, self.horizon, limit=self.max_tree_size)  # guard
         tables = dense_tables(ddn)
         beliefs = ddn.validate_belief(belief).reshape(1, -1)
         n, m = self.samples["reward"], self.samples["observation"]

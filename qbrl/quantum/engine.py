@@ -57,7 +57,10 @@ class _Run:
 
     def __init__(self, q: BeliefQuery, schedule, max_queries: int):
         self.q = q
-        p_hint = q.p_estimate if q.p_estimate is not None else q.p_dense
+        if getattr(schedule, "exact_p", False):  # the Oracle schedule: exact P(e), whatever was estimated
+            p_hint = q.exact_p_evidence()
+        else:
+            p_hint = q.p_estimate if q.p_estimate is not None else q.p_dense
         if q.accepted is not None:
             n = q.accepted
         else:

@@ -16,6 +16,9 @@ in numpy arrays over the query's slots, so a round of attempts is drawn and upda
 - :class:`Optimal` — k* = argmin_k (2k+1)/sin²((2k+1)θ̂) from an estimate p̂ (the caller's, or
   exact when known). A wrong p̂ costs efficiency only: when the acceptances seen become
   implausible under p̂ (probability < 1e-3), the query falls back to exponential search.
+- :class:`Oracle` — :class:`Optimal` given the *exact* P(e) of every query, whatever the caller
+  estimated: the ceiling of what a schedule can get from knowing P(e) (studies, not agents; a
+  real agent does not know P(e)).
 - :class:`Fixed` — always the same k (tests and figures).
 - :class:`NoiseAware` — for a noisy backend: the k minimising the *predicted noisy* queries per
   accepted sample subject to a bound on the posterior error, from a noise calibration
@@ -33,7 +36,8 @@ import numpy as np
 from .costs import acceptance_probability, optimal_k
 
 __all__ = [
-    "Schedule", "Exponential", "Warm", "Optimal", "Fixed", "NoiseAware", "make_schedule", "DEFAULT_P_FLOOR",
+    "Schedule", "Exponential", "Warm", "Optimal", "Oracle", "Fixed", "NoiseAware", "make_schedule",
+    "DEFAULT_P_FLOOR",
     "ExponentialState", "WarmState", "OptimalState", "FixedState", "NoiseAwareState",
 ]
 
@@ -265,6 +269,15 @@ class Optimal(Schedule):
         return self.fallback.ahead_limit(state, idx, m_cap)
 
 
+@dataclass(frozen=True)
+class Oracle(Optimal):
+    """:class:`Optimal` at the exact P(e) of each query (the engine passes it as the hint instead
+    of the caller's estimate): the cost ceiling of the cost-optimal k, for studies."""
+
+    name = "oracle"
+    exact_p = True
+
+
 def _kl(a: float, b: float) -> float:
     """Bernoulli KL divergence KL(a || b); P(Bin(n, b) <= n a) <= exp(-n KL) for a < b."""
     def term(x, y):
@@ -389,14 +402,17 @@ class NoiseAware(Schedule):
 
 
 def make_schedule(schedule) -> Schedule:
-    """A Schedule from ``"exponential"``, ``"warm"``, ``"optimal"``, ``"noise-aware"``, an int k, or a Schedule."""
+    """A Schedule from ``"exponential"``, ``"warm"``, ``"optimal"``, ``"oracle"``, ``"noise-aware"``, an
+    int k, or a Schedule."""
     if isinstance(schedule, Schedule):
         return schedule
     if isinstance(schedule, (int, np.integer)) and not isinstance(schedule, bool):
         return Fixed(int(schedule))
-    table = {"exponential": Exponential, "warm": Warm, "optimal": Optimal, "noise-aware": NoiseAware}
+    table = {"exponential": Exponential, "warm": Warm, "optimal": Optimal, "oracle": Oracle,
+             "noise-aware": NoiseAware}
     if isinstance(schedule, str) and schedule in table:
         return table[schedule]()
     raise ValueError(
-        f"unknown schedule {schedule!r}: use 'exponential', 'warm', 'optimal', 'noise-aware', an int k, or a Schedule"
+        f"unknown schedule {schedule!r}: use 'exponential', 'warm', 'optimal', 'oracle', 'noise-aware', an int k, "
+        "or a Schedule"
     )
