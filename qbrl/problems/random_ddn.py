@@ -16,6 +16,22 @@ Structure (``max_parents`` = M counts every parent, the action included):
   with ``reward="deterministic"``: one value per parent row, drawn uniformly;
 - initial belief uniform, given as a product of marginals.
 
+Three knobs shape how informative the observations and how mixing the dynamics are (all off by
+default; off, the network is bit-for-bit the one drawn without them):
+
+- ``obs_noise`` = ε in [0, 1]: every observation CPT becomes (1 − ε)·one-hot(f(parents)) +
+  ε·uniform, with f a deterministic function of the parents' values drawn uniformly (each parent
+  row's value independently); ε = 0 is a noiseless sensor, ε = 1 an uninformative one;
+- ``obs_concentration`` = c > 0: observation CPT rows ~ Dirichlet(c) instead of
+  ``concentration`` (small c: informative observations); it cannot be combined with
+  ``obs_noise``, and a value equal to ``concentration`` is the same as leaving it out;
+- ``mix`` = μ in [0, 1]: every next-state CPT row becomes (1 − μ)·row + μ·uniform (μ = 1: the
+  next state is uniform whatever the past).
+
+The knobs' random numbers (f, or the observation rows of ``obs_concentration``) are drawn from the
+same generator *after* every default draw, observation by observation, so the transition and
+reward CPTs stay those of the network without the knob; ``mix`` draws nothing.
+
 All randomness comes from ``seed`` through :func:`qbrl.rng.as_generator`: the same arguments
 give the same network. CPTs are built per variable, so the cost is O(N · 2^M), never a joint table.
 :func:`random_ddn_dict` returns the plain data (usable at any N); :func:`random_ddn` builds the
@@ -46,7 +62,8 @@ SPEC_KEYS: dict[str, tuple[type, Any]] = {
     "states": (int, None), "obs": (int, None), "max_parents": (int, None), "seed": (int, 0),
     "values": (int, 2), "obs_values": (int, 2), "actions": (int, 2), "concentration": (float, 1.0),
     "reward_parents": (int, None), "reward": (str, "dirichlet"), "parents": (str, "max"),
-    "discount": (float, 0.95),
+    "discount": (float, 0.95), "obs_noise": (float, None), "obs_concentration": (float, None),
+    "mix": (float, 0.0),
 }
 _REWARD_VALUES = (-1.0, 0.0, 1.0)
 
@@ -68,6 +85,12 @@ def _cards(name: str, x: Any, n: int) -> list[int]:
     if len(xs) != n:
         raise ValueError(f"random DDN: {name} must be an int or {n} ints, got {len(xs)}")
     return [_count(name, v, 2, MAX_VALUES) for v in xs]
+
+
+def _fraction(name: str, x: Any) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)) or not 0 <= float(x) <= 1:
+        raise ValueError(f"random DDN: {name} must be a number in [0, 1], got {x!r}")
+    return float(x)
 
 
 def spec_string(**params: Any) -> str:
@@ -95,6 +118,9 @@ def random_ddn_dict(
     reward: str = "dirichlet",
     parents: str = "max",
     discount: float = 0.95,
+    obs_noise: float | None = None,
+    obs_concentration: float | None = None,
+    mix: float = 0.0,
     name: str | None = None,
 ) -> dict[str, Any]:
     """The plain data of :func:`random_ddn` (input of ``DynamicDecisionNetwork.from_dict``)."""
@@ -107,6 +133,17 @@ def random_ddn_dict(
     c = float(concentration)
     if not (math.isfinite(c) and c > 0):
         raise ValueError(f"random DDN: concentration must be a positive number, got {concentration!r}")
+    eps = None if obs_noise is None else _fraction("obs_noise", obs_noise)
+    c_obs = None
+    if obs_concentration is not None:
+        if isinstance(obs_concentration, bool) or not isinstance(obs_concentration, (int, float, np.integer, np.floating)) \
+                or not (math.isfinite(float(obs_concentration)) and float(obs_concentration) > 0):
+            raise ValueError(f"random DDN: obs_concentration must be a positive number, got {obs_concentration!r}")
+        c_obs = None if float(obs_concentration) == c else float(obs_concentration)
+    if eps is not None and c_obs is not None:
+        raise ValueError("random DDN: obs_noise and obs_concentration exclude each other (obs_noise replaces "
+                         "the Dirichlet rows of the observations)")
+    mu = _fraction("mix", mix)
     if reward not in ("dirichlet", "deterministic"):
         raise ValueError(f"random DDN: reward must be 'dirichlet' or 'deterministic', got {reward!r}")
     if parents not in ("max", "uniform"):
@@ -157,11 +194,21 @@ def random_ddn_dict(
         else:
             d = len(rvals) if v == "reward" else card[v]
             cpts[v] = gen.dirichlet(alpha(d), size=shape)
+    # knobs: drawn after every default draw, so that the other CPTs are those without the knob
+    for o in obs_names if eps is not None or c_obs is not None else ():
+        shape, d = tuple(card[p] for p in par[o]), card[o]
+        if eps is not None:
+            cpts[o] = (1.0 - eps) * np.eye(d)[gen.integers(0, d, size=shape)] + eps / d
+        else:
+            cpts[o] = gen.dirichlet(np.full(d, c_obs), size=shape)
+    if mu > 0:
+        for s in S:
+            cpts[f"{s}'"] = (1.0 - mu) * cpts[f"{s}'"] + mu / card[s]
     label = name if name is not None else spec_string(
         states=n, obs=k, max_parents=m, seed=int(seed) if isinstance(seed, (int, np.integer)) else "rng",
         values=values if isinstance(values, int) else cards, obs_values=obs_values if isinstance(obs_values, int)
         else ocards, actions=n_act, concentration=c, reward_parents=reward_parents, reward=reward,
-        parents=parents, discount=discount) + ("" if rvals == _REWARD_VALUES else f",reward_values={list(rvals)}".replace(" ", ""))
+        parents=parents, discount=discount, obs_noise=eps, obs_concentration=c_obs, mix=mu) + ("" if rvals == _REWARD_VALUES else f",reward_values={list(rvals)}".replace(" ", ""))
     return {
         "name": label,
         "states": {s: list(range(card[s])) for s in S},
@@ -200,7 +247,8 @@ def from_spec(spec: str) -> DynamicDecisionNetwork:
     """``random:states=N,obs=K,max_parents=M,seed=S[,key=value...]`` -> :func:`random_ddn`.
 
     Keys: those of :data:`SPEC_KEYS` (``values``, ``obs_values``, ``actions``, ``concentration``,
-    ``reward_parents``, ``reward``, ``parents``, ``discount``); ``seed`` defaults to 0.
+    ``reward_parents``, ``reward``, ``parents``, ``discount``, ``obs_noise``, ``obs_concentration``,
+    ``mix``); ``seed`` defaults to 0.
     """
     if not isinstance(spec, str) or not spec.startswith("random:"):
         raise ValueError(f"random spec must start with 'random:', got {spec!r}")
