@@ -48,6 +48,7 @@ import numpy as np
 
 from ..model import DynamicDecisionNetwork
 from ..rng import RngLike, as_generator
+from .specs import parse_spec
 
 __all__ = ["random_ddn", "random_ddn_dict", "from_spec", "spec_string", "MAX_JOINT_STATES", "SPEC_KEYS",
            "MAX_VARIABLES", "MAX_VALUES", "MAX_CPT_ENTRIES"]
@@ -250,27 +251,7 @@ def from_spec(spec: str) -> DynamicDecisionNetwork:
     ``reward_parents``, ``reward``, ``parents``, ``discount``, ``obs_noise``, ``obs_concentration``,
     ``mix``); ``seed`` defaults to 0.
     """
-    if not isinstance(spec, str) or not spec.startswith("random:"):
-        raise ValueError(f"random spec must start with 'random:', got {spec!r}")
-    body = spec[len("random:"):].strip()
-    params: dict[str, Any] = {}
-    for item in filter(None, (p.strip() for p in body.split(","))):
-        key, eq, text = item.partition("=")
-        key, text = key.strip(), text.strip()
-        if not eq or not text:
-            raise ValueError(f"random spec {spec!r}: {item!r} is not key=value")
-        if key not in SPEC_KEYS:
-            raise ValueError(f"random spec {spec!r}: unknown key {key!r}; known: {sorted(SPEC_KEYS)}")
-        if key in params:
-            raise ValueError(f"random spec {spec!r}: {key!r} given twice")
-        typ = SPEC_KEYS[key][0]
-        if typ is int and len(text.lstrip("+-")) > 12:
-            raise ValueError(f"random spec {spec!r}: {key}={text} is far too large")
-        try:
-            params[key] = typ(text) if typ is not int else int(text, 10)
-        except ValueError:
-            raise ValueError(f"random spec {spec!r}: {key}={text!r} is not {'an' if typ is int else 'a'} "
-                             f"{typ.__name__}") from None
+    params = parse_spec(spec, "random", SPEC_KEYS)
     missing = [k for k in ("states", "obs", "max_parents") if k not in params]
     if missing:
         raise ValueError(f"random spec {spec!r} is missing {', '.join(missing)} "
