@@ -6,8 +6,10 @@
 - a path to a Cassandra POMDP file, read by :mod:`qbrl.problems.pomdp`: any existing file is
   parsed by its content whatever its name (a :class:`qbrl.ParseError` if it is not one), and a
   missing path ending in ``.pomdp`` is a ``FileNotFoundError``;
-- ``"random:states=N,obs=K,max_parents=M,seed=S"`` for a random sparse factored network,
-  made by :mod:`qbrl.problems.random_ddn`.
+- a spec ``"<family>:key=value,..."`` of a generated family, one of :data:`FAMILIES`:
+  ``"random:states=N,obs=K,max_parents=M,seed=S"`` for a random sparse factored network
+  (:mod:`qbrl.problems.random_ddn`), ``"search:bits=K,noise=E,mix=M"`` for a search problem
+  (:mod:`qbrl.problems.search`). A generated network's name is its canonical spec.
 """
 
 from __future__ import annotations
@@ -16,9 +18,12 @@ import os
 from collections.abc import Callable
 
 from ..model import DynamicDecisionNetwork
+from . import random_ddn, search
 from .paper import gridworld, robot, tiger
+from .search import search_problem, search_spec
 
-__all__ = ["load", "BUNDLED", "tiger", "robot", "gridworld", "write_pomdp"]
+__all__ = ["load", "BUNDLED", "FAMILIES", "tiger", "robot", "gridworld", "search_problem", "search_spec",
+           "write_pomdp"]
 
 BUNDLED: dict[str, Callable[[], DynamicDecisionNetwork]] = {
     "tiger": tiger,
@@ -26,26 +31,33 @@ BUNDLED: dict[str, Callable[[], DynamicDecisionNetwork]] = {
     "gridworld": gridworld,
 }
 
+# spec prefix -> the family's from_spec(spec); a new family is one line here
+FAMILIES: dict[str, Callable[[str], DynamicDecisionNetwork]] = {
+    "random": random_ddn.from_spec,
+    "search": search.from_spec,
+}
+_SPEC_FORMATS = "'random:states=N,obs=K,max_parents=M,seed=S' or 'search:bits=K,noise=E,mix=M'"
+
 
 def load(spec: str | os.PathLike) -> DynamicDecisionNetwork:
-    """A fresh network for ``spec`` (a bundled name, a ``.pomdp`` path or a ``random:`` spec)."""
+    """A fresh network for ``spec`` (a bundled name, a ``.pomdp`` path or a family spec such as
+    ``random:`` or ``search:``)."""
     if isinstance(spec, DynamicDecisionNetwork):
         return spec
     if isinstance(spec, bytes) or not isinstance(spec, (str, os.PathLike)):
-        raise TypeError(f"load(spec): spec must be a problem name, a file path or a 'random:' spec string, "
+        raise TypeError(f"load(spec): spec must be a problem name, a file path or a family spec string ({_SPEC_FORMATS}), "
                         f"got {type(spec).__name__} {spec!r}")
     text = os.fspath(spec)
     if not isinstance(text, str):
         raise TypeError(f"load(spec): spec must be a str path, got {text!r}")
     if not text.strip():
         raise ValueError("load(spec): spec is empty; give a bundled name "
-                         f"({', '.join(sorted(BUNDLED))}), a .pomdp path or a 'random:' spec")
+                         f"({', '.join(sorted(BUNDLED))}), a .pomdp path or a spec: {_SPEC_FORMATS}")
     if text in BUNDLED:
         return BUNDLED[text]()
-    if text.startswith("random:"):
-        from .random_ddn import from_spec
-
-        return from_spec(text)
+    family, colon, _ = text.partition(":")
+    if colon and family in FAMILIES:
+        return FAMILIES[family](text)
     if os.path.isdir(text):
         raise IsADirectoryError(21, "is a folder, not a problem file", text)
     if os.path.exists(text) or text.lower().endswith(".pomdp"):
@@ -54,7 +66,7 @@ def load(spec: str | os.PathLike) -> DynamicDecisionNetwork:
         return load_pomdp(text)
     raise ValueError(
         f"unknown problem {text!r}: give one of {sorted(BUNDLED)}, a path to a .pomdp file, "
-        "or 'random:states=N,obs=K,max_parents=M,seed=S'"
+        f"or a spec of a family in {sorted(FAMILIES)}: {_SPEC_FORMATS}"
     )
 
 
