@@ -43,7 +43,7 @@ def _budget(text: str) -> int | str:
 
 def add_common_arguments(p: argparse.ArgumentParser, *, runs: int) -> None:
     """Flags shared by ``qbrl run`` and ``qbrl compare``."""
-    p.add_argument("problem", help="bundled name (tiger, robot, gridworld), .pomdp path or random: spec")
+    p.add_argument("problem", help="bundled name (tiger, robot, gridworld), .pomdp path, or random: or search: spec")
     p.add_argument("--backend", default="aer", choices=BACKENDS,
                    help="quantum backend: aer (default; real circuits on Qiskit Aer), ideal (no circuit: the "
                    "circuits' exact distribution), statevector")

@@ -13,7 +13,7 @@ HELP = "exact belief tracking on a problem with a hidden state, one printed beli
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("problem", help="bundled name (tiger, robot, gridworld), .pomdp path or random: spec")
+    p.add_argument("problem", help="bundled name (tiger, robot, gridworld), .pomdp path, or random: or search: spec")
     p.add_argument("--actions", default=None,
                    help="comma-separated actions (labels or indices) cycled over the steps; default: the first action")
     p.add_argument("--steps", type=int, default=8, help="number of steps (default 8)")
