@@ -341,6 +341,19 @@ class BeliefUpdateTemplate(QueryTemplate):
             self._circuits[key] = self._measure([b] + [g] * k, tgt, opt, f"BG^{k}")
         return self._circuits[key]
 
+    def grover_pieces(self, *, target: Any = None, opt: int = 1) -> tuple[QuantumCircuit, QuantumCircuit]:
+        """The transpiled ``(B, G)`` that :meth:`amplified` composes, for a target without routing
+        (for executors that simulate B·G^k for several k in one circuit). Belief Parameters free."""
+        tgt, opt = as_target(target), check_opt(opt)
+        if tgt.routed:
+            raise ValueError("grover_pieces: a routed device target composes G as a whole; use amplified(k)")
+        return self._piece("B", tgt, opt), self._piece("G", tgt, opt)
+
+    @property
+    def measured_qubits(self) -> tuple[int, ...]:
+        """The qubits :meth:`amplified` measures, in the order of the "meas" bits (bit j <- qubit j)."""
+        return tuple(self.layout.qubits_of(self.measured_variables))
+
     def decode(self, values: Any) -> tuple[np.ndarray, np.ndarray]:
         """Measured integers of "meas" ``(n,)`` (or its ``BitArray``) -> ``(accept (n,) bool,
         next states (n, |S'|) int64)``.

@@ -4,6 +4,18 @@ See :mod:`qbrl.quantum.backends` for the executor protocol and what a round is; 
 what is Aer-specific: the circuits of a round with the beliefs as parameter sets (Aer's runtime
 parameter binding), outcomes read as counts, and a simulator that prepares each cached circuit
 once (assembly and Parameter positions) instead of in every job.
+
+**Ladder mode** (``ladder=True``; the default from :data:`LADDER_QUBITS` qubits on, where
+simulation dominates): per (template, belief) one circuit B, G, G, … up to the deepest k the call
+needs, with Aer's ``save_probabilities`` of the measured qubits after B and after every G; the
+shots of B·G^k are drawn (with the engine's rng) from the k-th saved distribution. That is the
+same law as running B·G^k with shots, since Aer too samples the shots of a circuit measured at
+the end from one final state; it saves only simulation time: a call's exponential search asks
+for many k over many rounds at one belief, and a ladder simulates each G once. The saved
+distributions are kept for one call (:meth:`prepare`); a later round that needs a deeper k
+re-simulates the ladder to at least twice its depth. Costs are unchanged: every shot of B·G^k
+is charged 2k + 1 queries, the executed gates are those of B·G^k, and ``circuits`` counts the
+ladders simulated.
 """
 
 from __future__ import annotations
@@ -15,11 +27,14 @@ from typing import Any
 import numpy as np
 
 from ..compile import CompileCache
-from ..guards import check_statevector_memory
+from ..compile.targets import as_target
+from ..guards import check_grover_power, check_statevector_memory
 from ..rng import seed_int
 from .backends import AER_BASIS, SMALL_QUBITS, CircuitExecutor, JobInfo, decode_into
 
-__all__ = ["AerExecutor"]
+__all__ = ["AerExecutor", "LADDER_QUBITS"]
+
+LADDER_QUBITS = 16  # ladder mode by default from this many qubits on (where simulation dominates)
 
 
 @functools.cache
@@ -113,15 +128,141 @@ class AerExecutor(CircuitExecutor):
     label = "aer"
 
     def __init__(self, *, threads: int | None = None, target: Any = None, opt: int = 1,
-                 cache: CompileCache | None = None, memory_limit: Any = None, **options: Any) -> None:
+                 cache: CompileCache | None = None, memory_limit: Any = None, ladder: bool | None = None,
+                 **options: Any) -> None:
         super().__init__(target=list(AER_BASIS) if target is None else target, opt=opt, cache=cache,
                          memory_limit=memory_limit)
         self.threads = threads
         # fusion merges gates for wide circuits; on the small ones it costs more than it saves
         self._options = dict(options)
         self.simulator = _assembling_simulator_class()(**options)
+        if ladder is not None and not isinstance(ladder, bool):
+            raise TypeError(f"ladder must be True, False or None (automatic), got {ladder!r}")
+        self.ladder = ladder
+        self._ladders: dict[tuple, list[np.ndarray]] = {}  # (template id, belief key) -> cdf per k
+        self._ladder_cache: dict[tuple, tuple] = {}  # (template id, depth) -> (template, circuit)
+
+    def prepare(self, queries: list) -> None:
+        super().prepare(queries)
+        self._ladders.clear()
+
+    def _use_ladder(self, tpl) -> bool:
+        if as_target(self.target).routed:
+            return False
+        if self.ladder is not None:
+            return self.ladder
+        return tpl.layout.num_qubits >= LADDER_QUBITS
 
     def run(self, groups, gen):
+        tpls = [self.template(g.query) for g in groups]
+        lad = [self._use_ladder(t) for t in tpls]
+        if not any(lad):
+            return self._run_counts(groups, gen)
+        if all(lad):
+            return self._run_ladder(groups, tpls, gen)
+        out: list = [None] * len(groups)  # mixed widths: each part its own way
+        pubs, sim = 0, 0.0
+        for flag in (False, True):
+            idx = [i for i, f in enumerate(lad) if f == flag]
+            sub = [groups[i] for i in idx]
+            part, info = (self._run_ladder(sub, [tpls[i] for i in idx], gen) if flag
+                          else self._run_counts(sub, gen))
+            for i, o in zip(idx, part):
+                out[i] = o
+            pubs += info.pubs
+            sim += info.simulation_s
+        return out, JobInfo(pubs=pubs, simulation_s=sim)
+
+    def _run_ladder(self, groups, tpls, gen):
+        keys = []
+        need: dict[tuple, int] = {}
+        first: dict[tuple, int] = {}
+        for i, (g, tpl) in enumerate(zip(groups, tpls)):
+            key = (id(tpl), g.belief_key if tpl.B.num_parameters else b"")
+            keys.append(key)
+            first.setdefault(key, i)
+            have = self._ladders.get(key)
+            if have is None or len(have) <= g.k:
+                need[key] = max(need.get(key, 0), g.k)
+        circuits, binds, order = [], [], []
+        by_depth: dict[tuple, int] = {}
+        for key, k in need.items():
+            have = self._ladders.get(key)
+            depth = k if have is None else max(k, 2 * (len(have) - 1))
+            tpl = tpls[first[key]]
+            ck = (id(tpl), depth)
+            if ck not in by_depth:
+                by_depth[ck] = len(circuits)
+                circuits.append(self._ladder_circuit(tpl, depth))
+                binds.append([])
+                order.append([])
+            c = by_depth[ck]
+            order[c].append((key, depth))
+            if tpl.B.num_parameters:
+                binds[c].append(self._parameter_rows(tpl, [groups[first[key]].query])[0])
+        sim_s, rows = 0.0, 0
+        if circuits:
+            check_statevector_memory(max(c.num_qubits for c in circuits), limit=self.memory_limit)  # guard
+            kw = {}
+            if any(len(b) for b in binds):
+                kw["parameter_binds"] = [
+                    {p: [row[j] for row in b] for j, p in enumerate(circ.parameters)} if b else {}
+                    for circ, b in zip(circuits, binds)]
+            threads = self.threads if self.threads else 0
+            try:
+                result = self.simulator.run(circuits, shots=1, seed_simulator=seed_int(gen),
+                                            max_parallel_threads=threads, **kw).result()
+            except Exception as exc:
+                raise self._fail(groups, exc) from exc
+            if not result.success:
+                raise self._fail(groups, result.status)
+            sim_s = float(result.metadata.get("time_taken_execute", 0.0) or 0.0)
+            exp = 0
+            for members in order:
+                for key, depth in members:
+                    data = result.data(exp)
+                    cdfs = []
+                    for j in range(depth + 1):
+                        p = np.asarray(data[f"k{j}"], dtype=float)
+                        cdf = np.cumsum(p)
+                        if not abs(cdf[-1] - 1.0) < 1e-6:
+                            raise RuntimeError(f"aer ladder: probabilities at k={j} sum to {cdf[-1]!r}")
+                        cdf /= cdf[-1]
+                        cdfs.append(cdf)
+                    self._ladders[key] = cdfs
+                    exp += 1
+                    rows += 1
+        out: list = [None] * len(groups)
+        for i, (g, tpl, key) in enumerate(zip(groups, tpls, keys)):
+            cdf = self._ladders[key][g.k]
+            ints = np.minimum(np.searchsorted(cdf, gen.random(g.shots), side="right"), cdf.size - 1)
+            accept, vals = tpl.decode(ints.astype(np.int64))
+            out[i] = (np.asarray(accept, dtype=bool), np.asarray(vals, dtype=np.int64))
+        return out, JobInfo(pubs=rows, simulation_s=sim_s)
+
+    def _ladder_circuit(self, tpl, depth: int):
+        """B, then ``depth`` times G, saving the measured qubits' probabilities ("k0".."k{depth}")
+        after B and after every G; cached per (template, depth) like the other circuits."""
+        key = (id(tpl), depth)
+        hit = self._ladder_cache.get(key)
+        if hit is not None and hit[0] is tpl:
+            return hit[1]
+        from qiskit import QuantumCircuit, QuantumRegister
+        from qiskit_aer.library import SaveProbabilities
+
+        b, g = tpl.grover_pieces(target=self.target, opt=self.opt)
+        check_grover_power(depth, instructions_per_iteration=len(g.data))  # guard: before composing
+        n, meas = tpl.layout.num_qubits, tpl.measured_qubits
+        qc = QuantumCircuit(QuantumRegister(n, "q"), name=f"ladder^{depth}")
+        qc.compose(b, qubits=range(n), inplace=True)
+        qc.append(SaveProbabilities(len(meas), label="k0"), [qc.qubits[j] for j in meas])
+        for k in range(1, depth + 1):
+            qc.compose(g, qubits=range(n), inplace=True)
+            qc.append(SaveProbabilities(len(meas), label=f"k{k}"), [qc.qubits[j] for j in meas])
+        self._ladder_cache[key] = (tpl, qc)
+        return qc
+
+    def _run_counts(self, groups, gen):
         merged = self._merge(groups)
         circuits, binds, counts_rows = [], [], []
         need = max(g.shots for g in groups)
