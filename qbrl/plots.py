@@ -103,12 +103,16 @@ def plot_sampling_cost(ax, points: Sequence[Mapping[str, Any]], *, log: bool = F
 
 
 def plot_difference(ax, t: Any, curves: Mapping[str, Any], *, ylabel: str, title: str = "",
-                    std: bool = True) -> None:
-    """Figure types 2 and 3: mean over runs of each ``(runs, steps)`` array vs ``t``, ± 1 std shaded.
+                    band: str | None = "std") -> None:
+    """Figure types 2 and 3: mean over runs of each ``(runs, steps)`` array vs ``t``, with a band.
 
     ``curves`` maps a label to per-run cumulative differences (e.g. from
-    :func:`paired_cumulative_difference`). A zero line marks no difference.
+    :func:`paired_cumulative_difference`). ``band``: ``"std"`` shades ± 1 standard deviation over
+    runs, ``"sem"`` ± 1 standard error of the mean, None nothing; say which in the figure. A zero
+    line marks no difference.
     """
+    if band not in ("std", "sem", None):
+        raise ValueError(f"band must be 'std', 'sem' or None, got {band!r}")
     t = np.asarray(t, dtype=float)
     for label, arr in curves.items():
         arr = np.asarray(arr, dtype=float)
@@ -118,8 +122,8 @@ def plot_difference(ax, t: Any, curves: Mapping[str, Any], *, ylabel: str, title
             continue
         mean = arr.mean(axis=0)
         line, = ax.plot(t, mean, label=f"{label} ({arr.shape[0]} runs)")
-        if std and arr.shape[0] > 1:
-            sd = arr.std(axis=0, ddof=1)
+        if band and arr.shape[0] > 1:
+            sd = arr.std(axis=0, ddof=1) / (math.sqrt(arr.shape[0]) if band == "sem" else 1.0)
             ax.fill_between(t, mean - sd, mean + sd, color=line.get_color(), alpha=0.2, lw=0)
     ax.axhline(0.0, color="k", lw=0.6)
     ax.set_xlabel("time step")

@@ -30,7 +30,7 @@ import time
 import numpy as np
 
 import qbrl
-from qbrl.experiments.cost_points import METHODS, chain, cost_points  # noqa: E402, F401 (kept names)
+from qbrl.experiments.cost_points import METHODS, RUNS_PER_POINT, chain, cost_points
 from qbrl.quantum import (
     BeliefQuery,
     cost_limit,
@@ -156,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="reduced run (under a minute)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--png", default=None, help="write both panels to this PNG (plot extra)")
-    ap.add_argument("--accepted", type=int, default=None, help="accepted samples per run (4 runs per point)")
+    ap.add_argument("--accepted", type=int, default=None, help=f"accepted samples per run ({RUNS_PER_POINT} runs per point)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--backend", default="aer", help="aer (default) or ideal")
     args = ap.parse_args(argv)
@@ -165,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     ps = QUICK_PS if args.quick else FULL_PS
     accepted = args.accepted or (25 if args.quick else 250)
     t0 = time.perf_counter()
-    log(f"cost per accepted sample on {args.backend} ({accepted} x 4 samples per point)")
+    log(f"cost per accepted sample on {args.backend} ({accepted} x {RUNS_PER_POINT} samples per point)")
     points = cost_points(ps, accepted, rng, args.backend, log)
     slopes = fit_slopes(points)
     ratios = {m: max(x["queries_per_accepted"] / x["limit"] for x in points if x["method"] == m and x["p"] <= 0.1)
@@ -174,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
                       if x["method"] == "warm" and x["p"] <= 0.01), default=None)
     tp = throughput(5 if args.quick else 20, rng)
     out = {
-        "backend": args.backend, "accepted_per_run": accepted, "runs_per_point": 4,
+        "backend": args.backend, "accepted_per_run": accepted, "runs_per_point": RUNS_PER_POINT,
         "points": points, "slopes": slopes, "max_ratio_to_limit": ratios,
         "throughput": tp, "batching": batching(rng),
         "qbayesian": None if args.quick else qbayesian(1000, rng),

@@ -66,6 +66,21 @@ def test_plot_difference_draws_mean_and_std_band():
     plt.close(fig)
 
 
+def test_plot_difference_sem_band_and_none():
+    fig, ax = plt.subplots()
+    arr = np.array([[0.0, 1.0, 2.0], [2.0, 3.0, 6.0]])
+    plots.plot_difference(ax, [0, 1, 2], {"q - c": arr}, ylabel="Δ", band="sem")
+    band = ax.collections[0].get_paths()[0].vertices[:, 1]
+    sem = arr.std(axis=0, ddof=1) / math.sqrt(2)
+    assert np.isclose(band.max(), (arr.mean(axis=0) + sem).max())
+    ax2 = fig.add_subplot(2, 1, 2)
+    plots.plot_difference(ax2, [0, 1, 2], {"q - c": arr}, ylabel="Δ", band=None)
+    assert not ax2.collections
+    with pytest.raises(ValueError, match="band"):
+        plots.plot_difference(ax2, [0, 1, 2], {"q - c": arr}, ylabel="Δ", band="ci")
+    plt.close(fig)
+
+
 def test_plot_sampling_cost_log_has_reference_lines():
     pts = [{"method": m, "p": p, "queries_per_accepted": c, "stderr": 0.1, "limit": 1.38 / math.sqrt(p)}
            for m, f in (("classical", lambda p: 1 / p), ("exponential", lambda p: 2 / math.sqrt(p)))
