@@ -7,6 +7,7 @@ of ``qbrl.commands.reproduce``): an independent path to the same numbers.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import statistics
@@ -100,6 +101,20 @@ def test_table_recomputed_from_csv(quick):
             ratios = [_cost(classical[r], steps) / _cost(rs) for r, rs in mine.items()]
             assert got[key]["n"] == len(ratios)
             assert math.isclose(got[key]["mean"], statistics.fmean(ratios), rel_tol=1e-12), (pr, key)
+        # paired differences: A − B per run on their common runs and steps (same environment stream)
+        for key, a, b in (("reward_diff_quantum_classical", lab("budget", "quantum", "-ideal"), lab("budget", "classical")),
+                          ("reward_diff_emulated_classical_samples", lab("samples", "emulated"), lab("samples", "classical")),
+                          ("reward_diff_quantum_aer_classical", lab("budget", "quantum", "-aer"), lab("budget", "classical")),
+                          ("reward_diff_quantum_aer_ideal", lab("budget", "quantum", "-aer"), lab("budget", "quantum", "-ideal"))):
+            ra, rb = _runs(rows, a), _runs(rows, b)
+            steps = min(len(next(iter(ra.values()))), len(next(iter(rb.values()))))
+            diffs = [sum(float(r["reward"]) for r in ra[k][:steps]) - sum(float(r["reward"]) for r in rb[k][:steps])
+                     for k in sorted(set(ra) & set(rb))]
+            mean, sem = _mean_sem(diffs)
+            assert got[key]["n"] == len(diffs)
+            assert math.isclose(got[key]["mean"], mean, abs_tol=1e-9), (pr, key)
+            if sem is not None:
+                assert math.isclose(got[key]["sem"], sem, abs_tol=1e-9), (pr, key)
         # the paper's values are reproduced verbatim beside ours
         assert table[pr]["paper"]["ratio"] == {"tiger": 1.5, "robot": 2.7}[pr]
 
@@ -127,3 +142,56 @@ def test_bad_input_is_one_clean_error(tmp_path):
     assert proc.returncode == 2
     assert "unknown problem 'gridworld'" in proc.stderr and "Traceback" not in proc.stderr
     assert main(["reproduce", "--quick", "--runs", "0", "--out", str(tmp_path)]) == 2
+
+
+def _args(argv):
+    import argparse
+
+    from qbrl.commands.reproduce import add_arguments
+
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    return p.parse_args(argv)
+
+
+def test_settings_are_frozen_presets_replaced_by_flags():
+    from qbrl.commands.reproduce import FULL, QUICK, settings
+
+    s = settings(_args(["--quick", "--runs", "2", "--aer-runs", "9", "--seed", "3"]))
+    assert s == dataclasses.replace(QUICK, runs=2, aer_runs=2, seed=3)  # the Aer subset is clipped to runs
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.runs = 5  # type: ignore[misc]
+    assert FULL.to_json()["fig2_samples"] == [5, 15, 50, 100]
+    for bad in (["--runs", "0"], ["--problems", "gridworld"], ["--backend", "aer"], ["--seed", "-1"]):
+        with pytest.raises(ValueError):
+            settings(_args(["--quick", *bad]))
+
+
+def test_configurations_are_keys_with_the_sweeps_labels():
+    from qbrl.commands.reproduce_data import FULL, QUICK, Config, configurations
+
+    cfgs = configurations(FULL)
+    assert len(cfgs) == len(set(cfgs)) == 42  # the full sweep's 42 configurations, each once
+    labels = [c.label for c in cfgs]
+    assert len(set(labels)) == len(labels)
+    assert Config("tiger", "samples", "quantum", 5, "ideal", "optimal").label == "tiger/samples/quantum-ideal+optimal/l=5"
+    assert Config("robot", "budget", "classical", 50).label == "robot/budget/classical/l=50"
+    assert cfgs[0] == Config("tiger", "samples", "quantum", 5, "aer")  # the Aer subset first
+    assert {c for c in configurations(QUICK) if c.aer} == {
+        Config(p, proto, "quantum", n, "aer") for p, n in (("tiger", 5), ("robot", 50)) for proto in ("samples", "budget")}
+    with pytest.raises(ValueError, match="backend"):
+        Config("tiger", "samples", "classical", 5, "ideal")
+
+
+def test_reproduction_modules_import_one_way():
+    """reproduce_data is the shared typed data (standard library only); the table and figure modules
+    import it, never the command module (no import circle)."""
+    import ast
+
+    pkg = ROOT / "qbrl" / "commands"
+    for name in ("reproduce_data", "reproduce_table", "reproduce_figures"):
+        tree = ast.parse((pkg / f"{name}.py").read_text())
+        mods = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.level}
+        assert "reproduce" not in mods, name
+        if name == "reproduce_data":
+            assert not mods and not any(isinstance(n, ast.Import) for n in ast.walk(tree))

@@ -20,6 +20,12 @@ times), ``table.md`` and ``table.json`` (written atomically); figures under ``--
 ``scripts/bench_aer.py`` (its ``--json`` file via ``--bench-json``, or
 :func:`qbrl.experiments.cost_points.cost_points` run here).
 
+Typed data (:mod:`qbrl.commands.reproduce_data`, shared with the table and figure modules): the
+settings are a frozen :class:`ReproductionSettings` (:data:`FULL`, :data:`QUICK`, the flags replace
+fields), configurations are :class:`Config` keys, and every seed comes from ``--seed``
+(:func:`qbrl.commands.reproduce_table.seeds`). Only the quantum agent on ``aer`` simulates
+circuits; the ``ideal`` backend draws from the circuits' exact law without simulating one.
+
 Resume: an existing ``OUT/sweep.csv`` is resumed; finished runs of other seeds, run counts or
 configurations are kept in it (the table uses this sweep's runs only). ``--no-resume`` on a file
 with finished runs needs ``--force``. Ctrl-C exits 130 and says how many finished runs were kept.
@@ -32,33 +38,25 @@ import importlib
 import json
 import platform
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-HELP = "reproduce the paper's table and its four figure types (real circuits on aer, ideal backend, emulation)"
+from .reproduce_data import BACKENDS, FULL, PAPER, QUICK, SCHEDULES, Config, ReproductionSettings
 
-__all__ = ["HELP", "add_arguments", "run", "main", "on_interrupt", "PAPER", "build_sweep",  # noqa: F822
-           "compute_table", "label", "QUICK", "FULL", "BACKENDS"]  # build_sweep, compute_table: lazy
+HELP = "reproduce the paper's table and its four figure types (ideal backend, a real-circuit subset on aer, emulation)"
 
-BACKENDS = ("ideal", "aer", "statevector")
-_HEAVY = ("build_sweep", "matrices", "compute_table", "table_markdown", "_bench_points", "_walls",
-          "_json_default", "_ratio_per_run", "_final")
+__all__ = ["HELP", "add_arguments", "run", "main", "on_interrupt", "settings", "PAPER", "build_sweep",  # noqa: F822
+           "compute_table", "label", "QUICK", "FULL", "BACKENDS", "Config", "ReproductionSettings"]
+# build_sweep, compute_table: lazy
+
+_HEAVY = ("build_sweep", "results", "compute_table", "table_markdown", "bench_points", "run_walls", "seeds")
 
 
 def __getattr__(name: str) -> Any:  # the heavy half is imported on first use (keeps --help fast)
     if name in _HEAVY:
         return getattr(importlib.import_module(".reproduce_table", __package__), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-# the paper's Table 1 (and its setting)
-PAPER = {
-    "tiger": {"samples": 5, "ratio": 1.5, "classical": -31.0, "quantum": -4.0},
-    "robot": {"samples": 50, "ratio": 2.7, "classical": 66.0, "quantum": 69.0},
-}
-FULL = {"runs": 100, "steps": 50, "aer_runs": 5, "aer_steps": 20, "fig2_samples": (5, 15, 50, 100),
-        "bench_ps": (0.5, 0.3, 0.1, 0.03, 0.01, 0.003, 0.001), "bench_accepted": 25}
-QUICK = {"runs": 3, "steps": 6, "aer_runs": 1, "aer_steps": 2, "fig2_samples": None,
-         "bench_ps": (0.5, 0.1, 0.01), "bench_accepted": 3}
 
 
 def _ints(text: str) -> tuple[int, ...]:
@@ -82,7 +80,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="l values of figure type 2 (default 5,15,50,100; quick: each problem's own l)")
     p.add_argument("--backend", default="ideal", choices=BACKENDS,
                    help="backend of the second quantum agent (default ideal: no circuit, the circuits' exact law)")
-    p.add_argument("--schedule", default="exponential", choices=["exponential", "optimal"],
+    p.add_argument("--schedule", default="exponential", choices=SCHEDULES,
                    help="Grover-power schedule of the quantum agents (default exponential)")
     p.add_argument("--seed", type=int, default=0, help="sweep seed (run r of every agent: same hidden state)")
     p.add_argument("--out", default="reproduction",
@@ -105,39 +103,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "seconds when piped)")
 
 
-def settings(args: argparse.Namespace) -> dict:
-    """The effective settings: quick or full defaults overridden by explicit flags."""
-    base = dict(QUICK if args.quick else FULL)
-    for k in ("runs", "steps", "aer_runs", "aer_steps", "fig2_samples"):
-        if getattr(args, k) is not None:
-            base[k] = getattr(args, k)
-    for k in ("runs", "steps", "aer_runs", "aer_steps"):
-        if isinstance(base[k], bool) or base[k] < 1:
-            raise ValueError(f"--{k.replace('_', '-')} must be >= 1, got {base[k]}")
-    base["aer_runs"] = min(base["aer_runs"], base["runs"])
-    base["aer_steps"] = min(base["aer_steps"], base["steps"])
-    if args.seed < 0:
-        raise ValueError(f"--seed must be >= 0, got {args.seed}")
-    problems = [x.strip() for x in args.problems.split(",") if x.strip()]
-    for pr in problems:
-        if pr not in PAPER:
-            raise ValueError(f"unknown problem {pr!r}; the paper's are {sorted(PAPER)}")
-    if not problems:
-        raise ValueError("--problems: give at least one of tiger, robot")
-    base["problems"] = problems
-    base.update(backend=args.backend, schedule=args.schedule, seed=args.seed)
-    return base
+def settings(args: argparse.Namespace) -> ReproductionSettings:
+    """The effective settings: the quick or full preset with the explicit flags replaced."""
+    over = {k: getattr(args, k) for k in ("runs", "steps", "aer_runs", "aer_steps", "fig2_samples")
+            if getattr(args, k) is not None}
+    problems = tuple(x.strip() for x in args.problems.split(",") if x.strip())
+    return replace(QUICK if args.quick else FULL, **over, problems=problems, backend=args.backend,
+                   schedule=args.schedule, seed=args.seed).clipped()
 
 
 def label(problem: str, protocol: str, agent: str, backend: str | None, samples: int, schedule: str = "") -> str:
-    """The sweep label of one configuration (the table and figures look rows up by it)."""
-    tail = (f"-{backend}" if agent == "quantum" else "") + (f"+{schedule}" if schedule else "")
-    return f"{problem}/{protocol}/{agent}{tail}/l={samples}"
-
-
-def _other(schedule: str) -> str:
-    """The second schedule the table reports a cost ratio for."""
-    return "optimal" if schedule == "exponential" else "exponential"
+    """The sweep label of one configuration (kept name: :attr:`Config.label` makes it)."""
+    return Config(problem, protocol, agent, samples, backend if agent == "quantum" else None, schedule or None).label
 
 
 def _figure_dir(args: argparse.Namespace, out: Path) -> Path:
@@ -182,7 +159,9 @@ def run(args: argparse.Namespace) -> int:
     if not args.resume and not args.force and csv_path.exists() and count_finished_runs(csv_path):
         raise ValueError(f"{csv_path} holds {count_finished_runs(csv_path)} finished run(s); --no-resume would "
                          "discard them: pass --force as well, or use another --out")
-    sweep = rt.build_sweep(s)
+    t_start = time.perf_counter()
+    sd = rt.seeds(s)
+    sweep = rt.build_sweep(s, sd)
     t0 = time.perf_counter()
     ex = make_executor(args.scheduler, workers=args.workers, timeout=args.scheduler_timeout)
     try:
@@ -195,14 +174,15 @@ def run(args: argparse.Namespace) -> int:
         ex.shutdown(wait=True, cancel_futures=True)
     sweep_wall = time.perf_counter() - t0
     rows = sweep_rows(read_rows(res.path), sweep)
-    table = rt.compute_table(rows, s)
+    results = rt.results(rows, s)
+    table = rt.compute_table(results, s)
     t1 = time.perf_counter()
-    points, source = rt._bench_points(args, s)
+    points, source = rt.bench_points(args.bench_json, s, sd)
     bench_wall = time.perf_counter() - t1
-    written = draw_figures(figs, rt.matrices(rows), points, s, label=label)
-    walls = rt._walls(res.runs_path, sweep)
+    written = draw_figures(figs, results, points, s)
+    walls = rt.run_walls(res.runs_path, sweep)
     meta = {
-        "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in s.items()},
+        "settings": s.to_json(),
         "sweep": {"configurations": len(sweep.configs), "runs_total": res.total, "runs_done_now": res.done,
                   "runs_skipped": res.skipped, "runs_kept_other": res.kept, "wall_s": sweep_wall,
                   "run_wall_s_aer": walls["aer"], "run_wall_s_other": walls["other"],
@@ -211,18 +191,18 @@ def run(args: argparse.Namespace) -> int:
         "machine": {"python": platform.python_version(), "machine": platform.machine(),
                     "processor": platform.processor(), "cpus": __import__("os").cpu_count()},
         "files": {"csv": str(res.path), "runs": str(res.runs_path), "figures": [str(p) for p in written]},
+        "wall_s_total": time.perf_counter() - t_start,  # sweep, table, figure 1 and the figures
     }
     md = rt.table_markdown(table, s)
     write_text(out / "table.md", md)
     write_text(out / "table.json", json.dumps(
-        {"table": {p: {k: v for k, v in t.items() if k != "_est"} for p, t in table.items()}, **meta},
-        indent=2, default=rt._json_default))
+        {"table": {p: t.to_dict() for p, t in table.items()}, **meta}, indent=2, default=rt.json_default))
     print(md)
     share = walls["aer"] / max(walls["aer"] + walls["other"], 1e-9)
     kept = f", {res.kept} other finished runs kept in sweep.csv" if res.kept else ""
     print(f"sweep: {res.done} runs now, {res.skipped} resumed{kept}, {sweep_wall:.1f} s wall; aer agent "
           f"{walls['aer']:.1f} s of {walls['aer'] + walls['other']:.1f} s run time ({100 * share:.0f}%); "
-          f"figure 1 {bench_wall:.1f} s")
+          f"figure 1 {bench_wall:.1f} s; {meta['wall_s_total']:.1f} s in all")
     print(f"wrote {out / 'table.md'}, {out / 'table.json'}, {res.path} and {len(written)} figures in {figs}")
     return 0
 
