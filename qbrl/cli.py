@@ -32,6 +32,7 @@ COMMANDS: dict[str, str] = {
     "run": "run",
     "compare": "compare",
     "reproduce": "reproduce",
+    "advantage": "advantage",
 }
 
 DESCRIPTION = ("qbrl: POMDPs as dynamic decision networks, planned with quantum rejection sampling on "

@@ -149,3 +149,129 @@ def plot_cost_vs_reward(ax, series: Mapping[str, tuple[Any, Any]], *, bins: int 
     if title:
         ax.set_title(title)
     ax.legend(fontsize=7)
+
+
+# ------------------------------------------------------------------ the advantage map
+def _mixing(problem: str) -> float | None:
+    """The ``mix=`` of a ``search:`` spec (None for other problems)."""
+    if not problem.startswith("search:"):
+        return None
+    for part in problem.split(":", 1)[1].split(","):
+        k, _, v = part.partition("=")
+        if k.strip() == "mix":
+            return float(v)
+    return None
+
+
+def _spec_value(problem: str, key: str) -> str | None:
+    for part in problem.split(":", 1)[-1].split(","):
+        k, _, v = part.partition("=")
+        if k.strip() == key:
+            return v.strip()
+    return None
+
+
+def plot_advantage_ratio(ax, rows: Sequence[Mapping[str, Any]], law: Mapping[str, Any], *,
+                         schedule: str = "exponential") -> None:
+    """Cost ratio (classical rejection ÷ quantum) vs Ω_eff = (c_l/q_l)², log-log, error bars ± 1
+    s.e.m. over runs; ideal and Aer rows, the ceiling (optimal k at the exact P(e)), the fitted law
+    and the no-overhead line c_l/q_l = √Ω_eff."""
+    ideal = [r for r in rows if r["backend"] == "ideal" and r["cost_ratio"].get(schedule)]
+    aer = [r for r in rows if r["backend"] != "ideal" and r["cost_ratio"].get(schedule)]
+    xs = [r["omega_eff"] for r in rows if r["omega_eff"] > 0]
+    if not xs:
+        return
+    for group, marker, label in ((ideal, "o", f"{schedule} search, ideal backend"),
+                                 (aer, "s", f"{schedule} search, Aer circuits")):
+        if group:
+            ax.errorbar([r["omega_eff"] for r in group], [r["cost_ratio"][schedule] for r in group],
+                        yerr=[r["cost_ratio_sem"][schedule] or 0.0 for r in group], fmt=marker, ms=5,
+                        capsize=2, label=label, mfc="none" if marker == "s" else None)
+    ceil = [r for r in ideal if r["cost_ratio"].get("oracle")]
+    if ceil:
+        ax.errorbar([r["omega_eff"] for r in ceil], [r["cost_ratio"]["oracle"] for r in ceil],
+                    yerr=[r["cost_ratio_sem"]["oracle"] or 0.0 for r in ceil], fmt="^", ms=4, capsize=2,
+                    alpha=0.7, label="ceiling: optimal k given the exact P(e), ideal")
+    grid = np.geomspace(min(xs + [1.0]), max(xs) * 1.3, 50)
+    ax.plot(grid, np.sqrt(grid), "k:", lw=1, label="c_l/q_l = √Ω_eff (no schedule overhead)")
+    if law.get("overhead"):
+        ax.plot(grid, np.sqrt(grid) / law["overhead"], "k--", lw=1,
+                label=f"√ law: √Ω_eff / {law['overhead']:.2f} (fit, slope 1/2)")
+    if law.get("slope") is not None:
+        ax.plot(grid, np.exp(law["intercept"]) * grid ** law["slope"], "C3-", lw=0.8, alpha=0.7,
+                label=f"free fit: slope {law['slope']:.2f} ± {law['slope_sem']:.2f}")
+    ax.axhline(1.0, color="grey", lw=0.6)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("effective observations Ω_eff = (c_l / q_l)²")
+    ax.set_ylabel("cost ratio: classical ÷ quantum queries per sample")
+    ax.set_title("Real cost ratio vs effective |Ω| (error bars: ± 1 s.e.m. over runs)")
+    ax.legend(fontsize=7)
+
+
+def plot_weighted_ratio(ax, rows: Sequence[Mapping[str, Any]]) -> None:
+    """Ratio against likelihood weighting (weighting's queries per effective sample ÷ quantum's)
+    vs Ω_eff; above 1 the quantum sampler wins. Error bars ± 1 s.e.m. over runs."""
+    pts = [r for r in rows if r.get("weighted_ratio")]
+    for backend, marker in (("ideal", "o"), ("aer", "s")):
+        g = [r for r in pts if (r["backend"] == "ideal") == (backend == "ideal")]
+        if g:
+            ax.errorbar([r["omega_eff"] for r in g], [r["weighted_ratio"] for r in g],
+                        yerr=[r["weighted_ratio_sem"] or 0.0 for r in g], fmt=marker, ms=5, capsize=2,
+                        label=f"{'ideal backend' if backend == 'ideal' else 'Aer circuits'}",
+                        mfc="none" if marker == "s" else None)
+    ax.axhline(1.0, color="grey", lw=0.8)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("effective observations Ω_eff = (c_l / q_l)²")
+    ax.set_ylabel("weighting ÷ quantum (queries per effective sample)")
+    ax.set_title("Against likelihood weighting (> 1: quantum wins; ± 1 s.e.m.)")
+    ax.legend(fontsize=7)
+
+
+def plot_ratio_vs_mixing(ax, rows: Sequence[Mapping[str, Any]]) -> bool:
+    """Cost ratios vs the mixing probability of the ``search:`` rows that differ only in ``mix``
+    (the largest such family); error bars ± 1 s.e.m. over runs. False if there is none."""
+    fam: dict[tuple, list] = {}
+    for r in rows:
+        m = _mixing(r["problem"])
+        if m is None or r["backend"] != "ideal":
+            continue
+        key = tuple(p for p in r["problem"].split(":", 1)[1].split(",") if not p.startswith("mix="))
+        fam.setdefault(key, []).append((m, r))
+    if not fam:
+        return False
+    key, pts = max(fam.items(), key=lambda kv: len(kv[1]))
+    pts.sort(key=lambda t: t[0])
+    mix = [m for m, _ in pts]
+    for what, lab, fmt in (("exponential", "vs rejection, exponential search", "o-"),
+                           ("oracle", "vs rejection, ceiling (exact P(e))", "^-")):
+        ax.errorbar(mix, [r["cost_ratio"][what] for _, r in pts],
+                    yerr=[r["cost_ratio_sem"][what] or 0.0 for _, r in pts], fmt=fmt, capsize=2, label=lab)
+    ax.errorbar(mix, [r["weighted_ratio"] for _, r in pts], yerr=[r["weighted_ratio_sem"] or 0.0 for _, r in pts],
+                fmt="s--", capsize=2, label="vs likelihood weighting (exponential)")
+    ax.plot(mix, [r["c_l_over_q_l"] for _, r in pts], "k:", label="c_l/q_l (exact P)")
+    ax.axhline(1.0, color="grey", lw=0.6)
+    ax.set_xlabel("mixing probability (search: mix=)")
+    ax.set_ylabel("cost ratio")
+    ax.set_title(f"search:{','.join(key)}: ratio vs mixing (± 1 s.e.m. over runs)", fontsize=9)
+    ax.legend(fontsize=7)
+    return True
+
+
+def plot_reward_differences(ax, rows: Sequence[Mapping[str, Any]]) -> None:
+    """Final reward at equal query budget, paired differences to the classical agent per problem
+    (weighted − classical, quantum − classical), error bars ± 2 s.e.m. over runs."""
+    rs = [r for r in rows if r.get("reward_difference")]
+    y = np.arange(len(rs))
+    for j, (key, lab) in enumerate((("weighted-classical", "weighted − classical"),
+                                    ("quantum-classical", "quantum − classical"))):
+        m = [r["reward_difference"][key]["mean"] or 0.0 for r in rs]
+        e = [2 * (r["reward_difference"][key]["sem"] or 0.0) for r in rs]
+        ax.errorbar(m, y + (j - 0.5) * 0.3, xerr=e, fmt="o" if j else "s", ms=4, capsize=2, label=lab)
+    ax.axvline(0.0, color="grey", lw=0.8)
+    ax.set_yticks(y)
+    ax.set_yticklabels([f"{r['problem']} [{r['simulator']}]" for r in rs], fontsize=6)
+    ax.set_xlabel("final cumulative reward difference (equal query budget)")
+    ax.set_title("Reward at equal budget, paired by run (error bars: ± 2 s.e.m.)")
+    ax.legend(fontsize=7)

@@ -24,7 +24,7 @@ __all__ = ["HELP", "add_arguments", "run", "add_common_arguments", "agent_option
 
 # the choices of the flags (tests check them against qbrl.experiments and qbrl.quantum)
 AGENT_KINDS = ("exact", "classical", "weighted", "quantum", "emulated")
-BACKENDS = ("aer", "ideal", "statevector")
+BACKENDS = ("aer", "aer-mps", "ideal", "statevector")
 SCHEDULES = ("exponential", "warm", "optimal", "oracle", "noise-aware")
 RESULTS_DOC = "docs/results.md"
 

@@ -47,7 +47,7 @@ REWARD_METHODS = ("exact", "direct")
 OBSERVATION_METHODS = ("exact", "direct")
 BELIEF_METHODS = ("exact", "classical", "weighted", "quantum")
 TIE_TOL = 1e-9
-QUANTUM_BACKENDS = ("aer", "ideal", "statevector")
+QUANTUM_BACKENDS = ("aer", "aer-mps", "ideal", "statevector")
 
 
 @dataclass(frozen=True, eq=False)

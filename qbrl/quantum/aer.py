@@ -13,7 +13,8 @@ same law as running B·G^k with shots, since Aer too samples the shots of a circ
 the end from one final state; it saves only simulation time: a call's exponential search asks
 for many k over many rounds at one belief, and a ladder simulates each G once. The saved
 distributions are kept for one call (:meth:`prepare`); a later round that needs a deeper k
-re-simulates the ladder to at least twice its depth. Costs are unchanged: every shot of B·G^k
+re-simulates the ladder to at least twice its depth; a first ladder goes as deep as
+ceil(1/sqrt(P̂)) (the planner's estimate; exponential search's k rarely passes it). Costs are unchanged: every shot of B·G^k
 is charged 2k + 1 queries, the executed gates are those of B·G^k, and ``circuits`` counts the
 ladders simulated.
 """
@@ -21,6 +22,7 @@ ladders simulated.
 from __future__ import annotations
 
 import functools
+import math
 import time
 from typing import Any
 
@@ -35,6 +37,7 @@ from .backends import AER_BASIS, SMALL_QUBITS, CircuitExecutor, JobInfo, decode_
 __all__ = ["AerExecutor", "LADDER_QUBITS"]
 
 LADDER_QUBITS = 16  # ladder mode by default from this many qubits on (where simulation dominates)
+MAX_FIRST_DEPTH = 64  # a first ladder goes to k = ceil(1/sqrt(P̂)) at most this deep
 
 
 @functools.cache
@@ -188,7 +191,12 @@ class AerExecutor(CircuitExecutor):
         by_depth: dict[tuple, int] = {}
         for key, k in need.items():
             have = self._ladders.get(key)
-            depth = k if have is None else max(k, 2 * (len(have) - 1))
+            if have is None:  # first ladder: as deep as exponential search usually reaches, ~1/sqrt(P̂)
+                p = groups[first[key]].query.p_estimate
+                hint = min(math.ceil(1.0 / math.sqrt(p)), MAX_FIRST_DEPTH) if p and p > 0 else 0
+                depth = max(k, hint)
+            else:
+                depth = max(k, 2 * (len(have) - 1))
             tpl = tpls[first[key]]
             ck = (id(tpl), depth)
             if ck not in by_depth:

@@ -51,7 +51,7 @@ __all__ = [
 # x circuits that resources are reported in, with about half the instructions to simulate)
 AER_BASIS = ("cx", "u")
 SMALL_QUBITS = 16  # below this width Aer runs single-threaded unless threads= is given
-BACKENDS = ("aer", "ideal", "statevector")
+BACKENDS = ("aer", "aer-mps", "ideal", "statevector")
 
 
 class Group:
@@ -288,8 +288,10 @@ class StatevectorExecutor(SamplerExecutor):
 
 def make_executor(backend: Any = "aer", *, target: Any = None, opt: int = 1, threads: int | None = None,
                   cache: CompileCache | None = None, memory_limit: Any = None) -> Executor:
-    """An executor for ``backend``: "aer", "ideal", "statevector", a ``BaseSamplerV2`` or an
-    :class:`Executor` (returned as is). Called once, where a name enters the program.
+    """An executor for ``backend``: "aer", "aer-mps" (Aer's matrix-product-state method: exact,
+    and faster on the weakly entangled circuits of factored networks), "ideal", "statevector", a
+    ``BaseSamplerV2`` or an :class:`Executor` (returned as is). Called once, where a name enters
+    the program.
 
     ``memory_limit`` caps the statevector a simulator may hold (:mod:`qbrl.guards`); a user
     sampler other than Aer's or Qiskit's statevector one (a device) is not limited."""
@@ -302,6 +304,13 @@ def make_executor(backend: Any = "aer", *, target: Any = None, opt: int = 1, thr
         from .aer import AerExecutor
 
         return AerExecutor(threads=threads, target=target, opt=opt, cache=cache, memory_limit=memory_limit)
+    if backend == "aer-mps":
+        from .aer import AerExecutor
+
+        exe = AerExecutor(threads=threads, target=target, opt=opt, cache=cache, memory_limit=memory_limit,
+                          method="matrix_product_state")
+        exe.label = "aer-mps"
+        return exe
     if backend == "statevector":
         return StatevectorExecutor(target=target, opt=opt, cache=cache, memory_limit=memory_limit)
     from qiskit.primitives import BaseSamplerV2, StatevectorSampler

@@ -1,0 +1,288 @@
+"""``qbrl advantage`` (also ``scripts/advantage_map.py``): where quantum rejection sampling pays.
+
+For each problem of the suites (``--suite``: ``bundled``, ``size``, ``mixing``, ``noise``,
+``ring``, ``random``, ``all``, ``quick``, or problems themselves: bundled names, ``.pomdp`` paths,
+``search:``/``random:`` specs), one sweep on common seeds measures the real cost ratio of the
+quantum agent per schedule against classical rejection sampling, the ratio against likelihood
+weighting (queries per effective sample), c_l/q_l and the final reward at equal query budget
+(:mod:`qbrl.experiments.advantage` says exactly what). ``--aer-problems`` re-runs the quantum
+agents of some problems on Aer (real circuits) for fewer runs and steps; ``--backend aer`` puts
+every quantum agent on Aer.
+
+Outputs under ``--out``: ``advantage.csv`` (the sweep, resumable), ``advantage.json`` (``rows``
+and the fitted ``law``), ``advantage.md`` and the figures ``advantage_ratio_vs_omega.png``,
+``advantage_ratio_vs_mixing.png``, ``advantage_reward.png``. ``--json`` prints the JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+from typing import Any
+
+HELP = "map where the quantum belief update pays: cost ratios vs classical and weighted sampling, per problem"
+
+__all__ = ["HELP", "add_arguments", "run", "main", "settings", "on_interrupt"]
+
+
+def _ints(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive int, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive int, got {text!r}")
+    return v
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quick", action="store_true", help="the small CI version (5 problems, 2 runs x 3 steps, "
+                   "one Aer row); well under 2 minutes")
+    p.add_argument("--suite", default=None,
+                   help="comma-separated suites (bundled, size, mixing, noise, ring, random, all, quick) and/or "
+                        "problems (names, .pomdp paths, search:/random: specs); default all (quick: quick). "
+                        "Separate with ';' when a spec contains commas")
+    p.add_argument("--backend", default="ideal", choices=("ideal", "aer", "aer-mps"),
+                   help="backend of the quantum agents of the main rows (default ideal: exact sampling of the "
+                        "same acceptance law, no circuit simulated)")
+    p.add_argument("--aer-problems", default=None,
+                   help="problems (';'-separated) whose quantum agents are re-run on Aer; default: the full map's "
+                        "two 18-qubit search problems (quick: one small one); 'none' for no Aer rows")
+    p.add_argument("--aer-backend", default=None, choices=("aer", "aer-mps"),
+                   help="Aer method of the Aer rows: aer (statevector) or aer-mps (matrix product state, exact; "
+                        "default in the full map, faster on these factored circuits)")
+    p.add_argument("--runs", type=_ints, default=None, help="runs per configuration (default 8; quick 2)")
+    p.add_argument("--steps", type=_ints, default=None, help="steps per run (default 10; quick 3)")
+    p.add_argument("--aer-runs", type=_ints, default=None, help="runs of the Aer rows (default 2; quick 1)")
+    p.add_argument("--aer-steps", type=_ints, default=None, help="steps of the Aer rows (default 3; quick 2)")
+    p.add_argument("--samples", type=_ints, default=None, help="l: effective samples per belief update, also n = m "
+                   "(default 10; quick 5)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the whole map (default 0)")
+    p.add_argument("--out", default="advantage", help="output folder (default ./advantage)")
+    p.add_argument("--json", action="store_true", help="print advantage.json to stdout")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
+    p.add_argument("--scheduler", default=None, help="'serial', 'process' (default) or a Dask tcp://HOST:PORT")
+    p.add_argument("--progress", action="store_true", help="a progress line on stderr")
+    p.add_argument("--no-resume", dest="resume", action="store_false", help="start advantage.csv afresh")
+    p.add_argument("--force", action="store_true", help="with --no-resume: discard finished runs")
+
+
+def _split(text: str) -> list[str]:
+    sep = ";" if ";" in text else ","
+    if sep == "," and (":" in text and "=" in text):  # one spec with commas, no ';' given
+        return [text]
+    return [t.strip() for t in text.split(sep) if t.strip()]
+
+
+def settings(args: argparse.Namespace):
+    """The :class:`~qbrl.experiments.advantage.AdvantageSettings` of the command line."""
+    from ..experiments import advantage as adv
+
+    base = adv.QUICK if args.quick else adv.FULL
+    kw: dict[str, Any] = {"seed": args.seed, "backend": args.backend}
+    if args.suite is not None:
+        kw["problems"] = adv.suite_problems(_split(args.suite), quick=args.quick)
+    for name in ("runs", "steps", "aer_runs", "aer_steps", "samples"):
+        v = getattr(args, name)
+        if v is not None:
+            kw[name] = v
+    if args.aer_problems is not None:
+        kw["aer_problems"] = () if args.aer_problems.strip().lower() == "none" else tuple(_split(args.aer_problems))
+    if args.aer_backend is not None:
+        kw["aer_backend"] = args.aer_backend
+    if args.backend != "ideal":  # every quantum agent already on Aer: no separate Aer rows
+        kw["aer_problems"] = ()
+    s = base.with_(**kw)
+    if s.aer_problems:
+        s = s.with_(aer_runs=min(s.aer_runs, s.runs), aer_steps=min(s.aer_steps, s.steps))
+        missing = [p for p in s.aer_problems if p not in s.problems]
+        if missing:
+            s = s.with_(problems=s.problems + tuple(missing))
+    return s
+
+
+def on_interrupt(args: argparse.Namespace) -> str:
+    path = Path(args.out) / "advantage.csv"
+    if not path.exists():
+        return "nothing was kept; rerun the same command to start again"
+    from ..experiments.sweeps import count_finished_runs
+
+    return f"{count_finished_runs(path)} finished run(s) kept in {path}; rerun the same command to resume"
+
+
+def _qubits(ddn) -> int | None:
+    from ..compile import belief_update_template
+
+    try:
+        return int(belief_update_template(ddn, 0, 0).layout.num_qubits)
+    except Exception:  # noqa: BLE001 - a network the compiler refuses still gets a row
+        return None
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..experiments import advantage as adv
+    from ..experiments.sweeps import (
+        SweepProgress,
+        count_finished_runs,
+        make_executor,
+        read_rows,
+        run_sweep,
+        sweep_rows,
+    )
+    from ..io import check_output_dir, write_text
+
+    s = settings(args)
+    out = check_output_dir(args.out, flag="--out")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    csv_path = out / "advantage.csv"
+    if not args.resume and not args.force and csv_path.exists() and count_finished_runs(csv_path):
+        raise ValueError(f"{csv_path} holds {count_finished_runs(csv_path)} finished run(s); --no-resume would "
+                         "discard them: pass --force as well, or use another --out")
+    infos = {p: adv.problem_info(p, qubits=_qubits) for p in s.problems}  # loads every problem first
+    t0 = time.perf_counter()
+    sweep = adv.advantage_sweep(s)
+    ex = make_executor(args.scheduler, workers=args.workers)
+    try:
+        res = run_sweep(sweep, csv_path, executor=ex, resume=args.resume,
+                        progress=SweepProgress("qbrl advantage", enabled=args.progress))
+    except KeyboardInterrupt:
+        from .reproduce import _stop
+
+        _stop(ex)
+        raise
+    else:
+        ex.shutdown(wait=True, cancel_futures=True)
+    wall = time.perf_counter() - t0
+    data = adv.series(sweep_rows(read_rows(res.path), sweep))
+    rows = [adv.row_of(s, p, data, info=infos[p]) for p in s.problems]
+    rows += [adv.row_of(s, p, data, info=infos[p], aer=True) for p in s.aer_problems]
+    law = adv.fit_law(rows)
+    for r in rows:
+        r["predicted_ratio"] = adv.predicted_ratio(law, r["c_l_over_q_l"])
+    walls = _walls(res.runs_path, sweep)
+    doc = {
+        "rows": rows, "law": law,
+        "settings": {"problems": list(s.problems), "runs": s.runs, "steps": s.steps, "samples": s.samples,
+                     "horizon": s.horizon, "seed": s.seed, "backend": s.backend,
+                     "aer_problems": list(s.aer_problems), "aer_runs": s.aer_runs, "aer_steps": s.aer_steps,
+                     "aer_backend": s.aer_backend},
+        "sweep": {"configurations": len(sweep.configs), "runs_total": res.total, "runs_done_now": res.done,
+                  "runs_skipped": res.skipped, "wall_s": wall, "run_wall_s": walls},
+        "machine": {"python": platform.python_version(), "machine": platform.machine(),
+                    "processor": platform.processor(), "cpus": __import__("os").cpu_count()},
+    }
+    text = json.dumps(doc, indent=2, default=_default)
+    write_text(out / "advantage.json", text)
+    md = markdown(rows, law)
+    write_text(out / "advantage.md", md)
+    written = [] if args.no_figures else draw(out, rows, law)
+    if args.json:
+        print(text)
+    else:
+        print(md)
+        print(f"sweep: {res.done} runs now, {res.skipped} resumed, {wall:.1f} s wall")
+        print(f"wrote {out / 'advantage.json'}, {out / 'advantage.md'}, {res.path} and {len(written)} figures")
+    return 0
+
+
+def _walls(runs_path: Path, sweep) -> dict[str, float]:
+    from ..experiments.sweeps import read_rows
+
+    backend = {c.hash(): c.backend if c.agent == "quantum" else "classical" for c in sweep.configs}
+    tot: dict[str, float] = {}
+    for r in read_rows(runs_path):
+        b = backend.get(r["config_hash"])
+        if b is not None:
+            tot[b] = tot.get(b, 0.0) + float(r["wall_s"])
+    return tot
+
+
+def _default(x):
+    import math
+
+    import numpy as np
+
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, np.generic):
+        return x.item()
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+
+
+def _f(v, sem=None, digits=2) -> str:
+    if v is None:
+        return "-"
+    return f"{v:.{digits}f}" + (f" ± {sem:.{digits}f}" if sem is not None else "")
+
+
+def markdown(rows: list[dict], law: dict) -> str:
+    """The map as a Markdown table, the law under it."""
+    lines = ["| problem | \\|S\\| | \\|Ω\\| | qubits | backend | runs x steps | c_l/q_l | exponential | warm | "
+             "optimal (P̂) | ceiling (exact P) | vs weighting | reward classical | weighted | quantum |",
+             "|" + "---|" * 15]
+    for r in rows:
+        cr, cs = r["cost_ratio"], r["cost_ratio_sem"]
+        rw = r["reward"]
+        lines.append(
+            f"| {r['problem']} | {r['states']} | {r['observations']} | {r['qubits'] if r['qubits'] else '-'} | "
+            f"{r['simulator']} | {r['runs']} x {r['steps']} | {_f(r['c_l_over_q_l'])} | "
+            + " | ".join(_f(cr[k], cs[k]) for k in ("exponential", "warm", "optimal", "oracle"))
+            + f" | {_f(r['weighted_ratio'], r['weighted_ratio_sem'])} | "
+            + " | ".join(_f(rw[a]["mean"], rw[a]["sem"], 1) for a in ("classical", "weighted", "quantum")) + " |")
+    lines.append("")
+    if law.get("slope") is not None:
+        lines.append(f"Law (ideal rows, exponential search): log ratio = {law['intercept']:.2f} ± {law['intercept_sem']:.2f} "
+                     f"+ ({law['slope']:.3f} ± {law['slope_sem']:.3f}) · log Ω_eff over {law['points']} rows "
+                     f"(χ²/dof {law['chi2_dof']:.2f}); with the slope fixed at 1/2: ratio = √Ω_eff / "
+                     f"{law['overhead']:.2f} ± {law['overhead_sem']:.2f}.")
+    lines.append("")
+    lines.append("Cost ratios: the classical rejection agent's belief-update queries per accepted sample over the "
+                 "quantum agent's (every Grover iteration paid), mean ± s.e.m. over runs, paired by run; vs "
+                 "weighting: the likelihood-weighting agent's queries per effective sample over the quantum "
+                 "(exponential) agent's. Rewards: final cumulative reward at equal query budget ceil(l / P̂). "
+                 "Ω_eff = (c_l/q_l)².")
+    return "\n".join(lines) + "\n"
+
+
+def draw(out: Path, rows: list[dict], law: dict) -> list[Path]:
+    """The figures: ratio vs Ω_eff (with the ratio against weighting), ratio vs mixing, reward."""
+    from .. import plots
+    from .reproduce_figures import _pyplot
+
+    plt = _pyplot()
+    written = []
+
+    def save(fig, name):
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        written.append(out / name)
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 5))
+    plots.plot_advantage_ratio(a1, rows, law)
+    plots.plot_weighted_ratio(a2, rows)
+    save(fig, "advantage_ratio_vs_omega.png")
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    if plots.plot_ratio_vs_mixing(ax, rows):
+        save(fig, "advantage_ratio_vs_mixing.png")
+    else:
+        plt.close(fig)
+    fig, ax = plt.subplots(figsize=(8, 0.3 * len(rows) + 2))
+    plots.plot_reward_differences(ax, rows)
+    save(fig, "advantage_reward.png")
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python scripts/advantage_map.py ...`` (the same as ``qbrl advantage ...``)."""
+    from ..cli import guarded
+
+    p = argparse.ArgumentParser(prog="advantage_map.py", description=HELP)
+    add_arguments(p)
+    args = p.parse_args(argv)
+    return guarded("advantage_map.py", lambda: run(args), on_interrupt=lambda: on_interrupt(args))

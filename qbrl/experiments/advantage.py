@@ -1,0 +1,350 @@
+"""Where the quantum advantage lives: the regime map behind ``qbrl advantage``.
+
+For every problem of a suite, one sweep (:mod:`qbrl.experiments.sweeps`, common random numbers)
+runs, on the same runs × steps:
+
+- under the *samples* protocol (every belief update gets l effective samples): the classical
+  rejection agent, the likelihood-weighting agent (ESS >= l), and the quantum agent with each
+  schedule: ``exponential`` (BBHT, no P(e)), ``warm``, ``optimal`` (k* from the planner's P̂) and
+  ``oracle`` (k* from the exact P(e): the *ceiling* of what knowing P(e) buys);
+- under the *budget* protocol (every update gets ceil(l / P̂) queries): classical, weighted and
+  quantum (exponential) agents; their final cumulative rewards compare the samplers at equal
+  query budget. (No exact agent: its tree branches on every observation, which the largest
+  problems do not allow.)
+
+A row (:func:`row_of`) reports, mean ± s.e.m. over runs, paired by run:
+
+- ``cost_ratio[schedule]``: the classical agent's belief-update queries per accepted sample over
+  the quantum agent's (every Grover iteration paid, 2k + 1 queries per shot);
+- ``weighted_ratio``: the weighting agent's queries per *effective* sample (ESS) over the
+  quantum (exponential) agent's queries per accepted sample: > 1 where the quantum sampler beats
+  the best classical sampler here;
+- ``c_l_over_q_l``: Σ c_l / Σ q_l with exact P(o | b, a) over the classical agent's trees (the
+  paper's ideal ratio), and ``omega_eff`` = (c_l / q_l)², the number of equiprobable
+  observations with the same ratio (the effective |Ω|);
+- ``reward[agent]``: final cumulative reward under the budget protocol.
+
+The law (:func:`fit_law`): log(ratio) = intercept + slope · log(omega_eff), weighted least squares
+over the ideal rows (exponential schedule), with the slope's standard error; the √ law is slope
+1/2 with ratio = sqrt(omega_eff) / overhead.
+
+Aer rows re-run the quantum agents (exponential schedule) on real circuits, with fewer runs and
+steps; their classical and weighted partners are the ideal sweep's series cut to the same runs
+and steps (the same seeds give the same steps), so the pairing holds.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from .summary import Estimate
+from .sweeps import Sweep, SweepConfig
+
+__all__ = ["AdvantageSettings", "QUICK", "FULL", "SUITES", "SCHEDULES", "REWARD_AGENTS", "suite_problems",
+           "advantage_sweep", "series", "row_of", "fit_law", "Series", "AER_BACKENDS"]
+
+SCHEDULES = ("exponential", "warm", "optimal", "oracle")
+REWARD_AGENTS = ("classical", "weighted", "quantum")
+AER_BACKENDS = ("aer", "aer-mps")
+
+
+def _cube(bits: int, noise: float, mix: float) -> str:
+    return f"search:bits={bits},noise={noise},mix={mix}"
+
+
+SUITES: dict[str, tuple[str, ...]] = {
+    "bundled": ("tiger", "robot", "gridworld"),
+    # the √ law: more sensor bits at full mixing (diffuse beliefs, 2^K equiprobable observations)
+    "size": tuple(_cube(k, 0.05, 1.0) for k in (2, 3, 4, 5, 6, 7, 8, 9)),
+    # the same sensor, beliefs more or less diffuse
+    "mixing": tuple(_cube(6, 0.05, m) for m in (0.05, 0.2, 0.5, 0.8)),
+    # informativeness: a noisier sensor at partial mixing
+    "noise": tuple(_cube(6, e, 0.5) for e in (0.01, 0.15, 0.3)),
+    "ring": ("search:layout=ring,cells=16,bits=4,noise=0.05,mix=0.5",
+             "search:layout=ring,cells=64,bits=6,noise=0.05,mix=0.5"),
+    "random": ("random:states=4,obs=4,max_parents=2,obs_noise=0.05,mix=0.5,seed=1",
+               "random:states=5,obs=6,max_parents=2,obs_noise=0.05,mix=0.5,seed=2",
+               "random:states=5,obs=6,max_parents=2,obs_noise=0.4,mix=0.5,seed=2",
+               "random:states=6,obs=3,max_parents=2,obs_values=4,obs_concentration=0.1,seed=3"),
+}
+QUICK_SUITE = ("tiger", _cube(3, 0.05, 1.0), _cube(5, 0.05, 1.0), _cube(4, 0.05, 0.3),
+               "random:states=4,obs=4,max_parents=2,obs_noise=0.05,mix=0.5,seed=1")
+
+
+def suite_problems(names: Iterable[str], *, quick: bool = False) -> tuple[str, ...]:
+    """The problems of the named suites (``all``: every suite; ``quick``: the CI suite); any other
+    name is a problem itself (a bundled name, a ``.pomdp`` path or a family spec)."""
+    out: list[str] = []
+    for n in names:
+        n = n.strip()
+        if not n:
+            continue
+        if n == "all":
+            picked = [p for s in SUITES.values() for p in s]
+        elif n == "quick":
+            picked = list(QUICK_SUITE)
+        elif n in SUITES:
+            picked = list(SUITES[n])
+        else:
+            picked = [n]
+        out.extend(p for p in picked if p not in out)
+    if not out:
+        out = list(QUICK_SUITE if quick else [p for s in SUITES.values() for p in s])
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class AdvantageSettings:
+    """What one advantage map runs: l = ``samples`` effective samples per belief update (n = m = l
+    for the reward and observation estimators unless given), H = ``horizon``; ``runs`` × ``steps``
+    on the ideal backend; ``aer_runs`` × ``aer_steps`` for the Aer rows of ``aer_problems`` on
+    ``aer_backend`` ("aer" or "aer-mps")."""
+
+    problems: tuple[str, ...]
+    runs: int = 8
+    steps: int = 10
+    samples: int = 10
+    horizon: int = 2
+    seed: int = 0
+    backend: str = "ideal"
+    aer_problems: tuple[str, ...] = ()
+    aer_runs: int = 2
+    aer_steps: int = 3
+    aer_backend: str = "aer-mps"
+    observation_samples: int | None = None
+    reward_samples: int | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "problems", tuple(self.problems))
+        object.__setattr__(self, "aer_problems", tuple(self.aer_problems))
+        for name in ("runs", "steps", "samples", "horizon", "aer_runs", "aer_steps"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"AdvantageSettings.{name} must be a positive int, got {v!r}")
+        if not self.problems:
+            raise ValueError("AdvantageSettings: give at least one problem")
+        if self.backend not in ("ideal", *AER_BACKENDS):
+            raise ValueError(f"AdvantageSettings.backend must be 'ideal' or one of {AER_BACKENDS}, got {self.backend!r}")
+        if self.aer_backend not in AER_BACKENDS:
+            raise ValueError(f"AdvantageSettings.aer_backend must be one of {AER_BACKENDS}, got {self.aer_backend!r}")
+        if self.aer_problems and (self.aer_runs > self.runs or self.aer_steps > self.steps):
+            raise ValueError("aer runs x steps must fit inside runs x steps (the Aer rows pair with the ideal series)")
+
+    def with_(self, **kw: Any) -> AdvantageSettings:
+        return replace(self, **kw)
+
+
+QUICK = AdvantageSettings(problems=QUICK_SUITE, runs=2, steps=3, samples=5,
+                          aer_problems=(_cube(3, 0.05, 1.0),), aer_runs=1, aer_steps=2, aer_backend="aer")
+FULL = AdvantageSettings(problems=suite_problems(["all"]), runs=8, steps=10, samples=10,
+                         aer_problems=(_cube(6, 0.05, 1.0), _cube(6, 0.05, 0.5)), aer_runs=2, aer_steps=3)
+
+
+def _config(s: AdvantageSettings, problem: str, protocol: str, agent: str, *, schedule: str = "exponential",
+            backend: str = "ideal", aer: bool = False) -> SweepConfig:
+    tag = f"{agent}-{schedule}-{backend}" if agent == "quantum" else agent
+    return SweepConfig(
+        problem=problem, agent=agent, backend=backend, protocol=protocol, schedule=schedule,
+        horizon=s.horizon, samples=s.samples, reward_samples=s.reward_samples,
+        observation_samples=s.observation_samples, steps=s.aer_steps if aer else s.steps,
+        runs=s.aer_runs if aer else None, label=f"advantage/{problem}/{protocol}/{tag}")
+
+
+def configs_of(s: AdvantageSettings, problem: str, *, aer: bool = False) -> dict[tuple[str, str, str], SweepConfig]:
+    """``{(protocol, agent, schedule): SweepConfig}`` of one problem (the ideal sweep, or its Aer part)."""
+    if aer:
+        b = s.aer_backend
+        return {("samples", "quantum", "exponential"): _config(s, problem, "samples", "quantum", backend=b, aer=True),
+                ("budget", "quantum", "exponential"): _config(s, problem, "budget", "quantum", backend=b, aer=True)}
+    out = {}
+    for agent in ("classical", "weighted"):
+        out[("samples", agent, "")] = _config(s, problem, "samples", agent)
+    for sch in SCHEDULES:
+        out[("samples", "quantum", sch)] = _config(s, problem, "samples", "quantum", schedule=sch, backend=s.backend)
+    for agent in ("classical", "weighted"):
+        out[("budget", agent, "")] = _config(s, problem, "budget", agent)
+    out[("budget", "quantum", "exponential")] = _config(s, problem, "budget", "quantum", backend=s.backend)
+    return out
+
+
+def advantage_sweep(s: AdvantageSettings) -> Sweep:
+    """One sweep of every configuration (the Aer ones first: they take longest)."""
+    cfgs = [c for p in s.aer_problems for c in configs_of(s, p, aer=True).values()]
+    cfgs += [c for p in s.problems for c in configs_of(s, p).values()]
+    return Sweep(tuple(cfgs), runs=s.runs, seed=s.seed)
+
+
+@dataclass(frozen=True, eq=False)
+class Series:
+    """The (runs, steps) matrices of one configuration's numeric step columns."""
+
+    columns: dict[str, np.ndarray] = field(repr=False)
+
+    def cut(self, runs: int, steps: int) -> Series:
+        return Series({k: v[:runs, :steps] for k, v in self.columns.items()})
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return next(iter(self.columns.values())).shape
+
+    def per_run(self, name: str) -> np.ndarray:
+        return self.columns[name].sum(axis=1)
+
+    def queries_per_effective(self) -> np.ndarray:
+        """Per run: belief-update queries (trees and real updates) per effective sample."""
+        q = self.per_run("belief_queries") + self.per_run("update_queries")
+        e = self.per_run("belief_effective") + self.per_run("update_effective")
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return q / e
+
+    def final_reward(self) -> np.ndarray:
+        return self.columns["cumulative_reward"][:, -1]
+
+
+_NUMERIC = ("cumulative_reward", "belief_queries", "update_queries", "belief_effective", "update_effective",
+            "belief_accepted", "update_accepted", "c_l_exact", "q_l_exact")
+
+
+def series(rows: Sequence[dict]) -> dict[str, Series]:
+    """``{config_hash: Series}`` from sweep rows (ordered by run, then t)."""
+    by: dict[str, list[dict]] = defaultdict(list)
+    for r in rows:
+        by[r["config_hash"]].append(r)
+    out = {}
+    for h, rs in by.items():
+        rs.sort(key=lambda r: (int(r["run"]), int(r["t"])))
+        runs = len({int(r["run"]) for r in rs})
+        steps = len(rs) // runs
+        cols = {}
+        for c in _NUMERIC:
+            vals = [float(r[c]) if r.get(c) not in (None, "", "None") else math.nan for r in rs]
+            cols[c] = np.array(vals).reshape(runs, steps)
+        out[h] = Series(cols)
+    return out
+
+
+def _est(x: Iterable[float]) -> Estimate:
+    return Estimate.of([float(v) for v in x])
+
+
+def _ratio(ref: Series, mine: Series) -> Estimate:
+    return _est(ref.queries_per_effective() / mine.queries_per_effective())
+
+
+def _num(e: Estimate) -> float | None:
+    return None if e.n == 0 or not math.isfinite(e.mean) else float(e.mean)
+
+
+def _sem(e: Estimate) -> float | None:
+    return None if e.n < 2 or not math.isfinite(e.sem) else float(e.sem)
+
+
+def row_of(s: AdvantageSettings, problem: str, data: dict[str, Series], *, info: dict,
+           aer: bool = False) -> dict:
+    """One row of the map (see the module docstring); ``info`` holds the problem's sizes."""
+    ideal = configs_of(s, problem)
+    get = {k: data[c.hash()] for k, c in ideal.items()}
+    if aer:
+        mine = {k: data[c.hash()] for k, c in configs_of(s, problem, aer=True).items()}
+        runs, steps = s.aer_runs, s.aer_steps
+        get = {k: v.cut(runs, steps) for k, v in get.items()}
+        get.update(mine)
+    runs, steps = get[("samples", "classical", "")].shape
+    cl = get[("samples", "classical", "")]
+    ratios = {}
+    for sch in SCHEDULES:
+        key = ("samples", "quantum", sch)
+        ratios[sch] = _ratio(cl, get[key]) if key in get and (not aer or sch == "exponential") else None
+    qexp = get[("samples", "quantum", "exponential")]
+    weighted = _ratio(get[("samples", "weighted", "")], qexp)
+    c = cl.per_run("c_l_exact")
+    q = cl.per_run("q_l_exact")
+    cq = _est(c / q)
+    rewards = {}
+    for agent in REWARD_AGENTS:
+        key = ("budget", agent, "exponential" if agent == "quantum" else "")
+        rewards[agent] = get[key].final_reward()
+    diffs = {f"{a}-classical": _est(rewards[a] - rewards["classical"]) for a in ("weighted", "quantum")}
+    diffs["quantum-weighted"] = _est(rewards["quantum"] - rewards["weighted"])
+    ratio_c = float(np.sum(c) / np.sum(q))
+    return {
+        "problem": problem, "states": info["states"], "observations": info["observations"],
+        "actions": info["actions"], "qubits": info["qubits"],
+        "backend": s.aer_backend.split("-")[0] if aer else s.backend,
+        "simulator": s.aer_backend if aer else s.backend, "runs": int(runs), "steps": int(steps),
+        "samples": s.samples, "horizon": s.horizon,
+        "cost_ratio": {k: (_num(v) if v is not None else None) for k, v in ratios.items()},
+        "cost_ratio_sem": {k: (_sem(v) if v is not None else None) for k, v in ratios.items()},
+        "weighted_ratio": _num(weighted), "weighted_ratio_sem": _sem(weighted),
+        "c_l_over_q_l": ratio_c, "c_l_over_q_l_sem": _sem(cq), "omega_eff": ratio_c ** 2,
+        "queries_per_sample": {
+            "classical": _num(_est(cl.queries_per_effective())),
+            "weighted": _num(_est(get[("samples", "weighted", "")].queries_per_effective())),
+            "quantum": _num(_est(qexp.queries_per_effective())),
+        },
+        "reward": {a: {"mean": _num(_est(v)), "sem": _sem(_est(v))} for a, v in rewards.items()},
+        "reward_difference": {k: {"mean": _num(v), "sem": _sem(v),
+                                  "significant": bool(_num(v) is not None and _sem(v) is not None
+                                                      and abs(v.mean) > 2 * v.sem)}
+                              for k, v in diffs.items()},
+    }
+
+
+def fit_law(rows: Sequence[dict], *, schedule: str = "exponential") -> dict:
+    """Weighted least squares of log(cost ratio) on log(omega_eff) over the ideal rows.
+
+    Returns ``{"slope", "slope_sem", "intercept", "intercept_sem", "points", "chi2_dof",
+    "overhead", "overhead_sem", "schedule", "x"}``: ``overhead`` is the constant of the √ law
+    (slope fixed at 1/2: ratio = sqrt(omega_eff) / overhead). Standard errors are scaled by
+    sqrt(χ²/dof) when that exceeds 1 (scatter beyond the error bars). Rows whose ratio has no
+    s.e.m. get the median relative error of the others.
+    """
+    pts = [(r["omega_eff"], r["cost_ratio"][schedule], r["cost_ratio_sem"][schedule]) for r in rows
+           if r["backend"] == "ideal" and r["cost_ratio"].get(schedule) and r["omega_eff"] > 1.0]
+    out = {"schedule": schedule, "x": "omega_eff = (c_l/q_l)^2", "points": len(pts), "slope": None,
+           "slope_sem": None, "intercept": None, "intercept_sem": None, "chi2_dof": None,
+           "overhead": None, "overhead_sem": None}
+    if len(pts) < 3:
+        return out
+    x = np.log([p[0] for p in pts])
+    y = np.log([p[1] for p in pts])
+    rel = np.array([p[2] / p[1] if p[2] else np.nan for p in pts])
+    fill = np.nanmedian(rel) if np.any(np.isfinite(rel)) else 0.1
+    sig = np.where(np.isfinite(rel) & (rel > 0), rel, fill)
+    sig = np.maximum(sig, 1e-3)
+    w = 1.0 / sig**2
+    X = np.stack([np.ones_like(x), x], axis=1)
+    cov = np.linalg.inv(X.T @ (w[:, None] * X))
+    beta = cov @ (X.T @ (w * y))
+    res = y - X @ beta
+    dof = len(pts) - 2
+    chi2 = float(np.sum(w * res**2) / dof) if dof > 0 else float("nan")
+    scale = math.sqrt(max(chi2, 1.0)) if math.isfinite(chi2) else 1.0
+    a_half = float(np.sum(w * (y - 0.5 * x)) / np.sum(w))  # intercept with the slope fixed at 1/2
+    a_sem = scale / math.sqrt(float(np.sum(w)))
+    out.update(slope=float(beta[1]), slope_sem=float(math.sqrt(cov[1, 1]) * scale), intercept=float(beta[0]),
+               intercept_sem=float(math.sqrt(cov[0, 0]) * scale), chi2_dof=chi2,
+               overhead=float(math.exp(-a_half)), overhead_sem=float(math.exp(-a_half) * a_sem))
+    return out
+
+
+def predicted_ratio(law: dict, c_l_over_q_l: float) -> float | None:
+    """The fitted law's cost ratio for a problem with this c_l/q_l (omega_eff = (c_l/q_l)²)."""
+    if law.get("slope") is None:
+        return None
+    return float(math.exp(law["intercept"]) * (c_l_over_q_l ** 2) ** law["slope"])
+
+
+def problem_info(problem: str, *, qubits: Callable[[Any], int | None]) -> dict:
+    """States, observations, actions and the belief-update circuit's qubits of ``problem``."""
+    from ..problems import load
+
+    ddn = load(problem)
+    return {"states": int(ddn.n_states), "observations": int(ddn.n_observations),
+            "actions": int(ddn.n_actions), "qubits": qubits(ddn)}
