@@ -187,10 +187,10 @@ def plot_advantage_ratio(ax, rows: Sequence[Mapping[str, Any]], law: Mapping[str
             ax.errorbar([r["omega_eff"] for r in group], [r["cost_ratio"][schedule] for r in group],
                         yerr=[r["cost_ratio_sem"][schedule] or 0.0 for r in group], fmt=marker, ms=5,
                         capsize=2, label=label, mfc="none" if marker == "s" else None)
-    ceil = [r for r in ideal if r["cost_ratio"].get("oracle")]
+    ceil = [r for r in ideal if r["cost_ratio"].get("ceiling")]
     if ceil:
-        ax.errorbar([r["omega_eff"] for r in ceil], [r["cost_ratio"]["oracle"] for r in ceil],
-                    yerr=[r["cost_ratio_sem"]["oracle"] or 0.0 for r in ceil], fmt="^", ms=4, capsize=2,
+        ax.errorbar([r["omega_eff"] for r in ceil], [r["cost_ratio"]["ceiling"] for r in ceil],
+                    yerr=[r["cost_ratio_sem"]["ceiling"] or 0.0 for r in ceil], fmt="^", ms=4, capsize=2,
                     alpha=0.7, label="ceiling: optimal k given the exact P(e), ideal")
     grid = np.geomspace(min(xs + [1.0]), max(xs) * 1.3, 50)
     ax.plot(grid, np.sqrt(grid), "k:", lw=1, label="c_l/q_l = √Ω_eff (no schedule overhead)")
@@ -245,7 +245,7 @@ def plot_ratio_vs_mixing(ax, rows: Sequence[Mapping[str, Any]]) -> bool:
     pts.sort(key=lambda t: t[0])
     mix = [m for m, _ in pts]
     for what, lab, fmt in (("exponential", "vs rejection, exponential search", "o-"),
-                           ("oracle", "vs rejection, ceiling (exact P(e))", "^-")):
+                           ("ceiling", "vs rejection, ceiling (exact P(e))", "^-")):
         ax.errorbar(mix, [r["cost_ratio"][what] for _, r in pts],
                     yerr=[r["cost_ratio_sem"][what] or 0.0 for _, r in pts], fmt=fmt, capsize=2, label=lab)
     ax.errorbar(mix, [r["weighted_ratio"] for _, r in pts], yerr=[r["weighted_ratio_sem"] or 0.0 for _, r in pts],

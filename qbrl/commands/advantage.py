@@ -231,7 +231,7 @@ def markdown(rows: list[dict], law: dict) -> str:
         lines.append(
             f"| {r['problem']} | {r['states']} | {r['observations']} | {r['qubits'] if r['qubits'] else '-'} | "
             f"{r['simulator']} | {r['runs']} x {r['steps']} | {_f(r['c_l_over_q_l'])} | "
-            + " | ".join(_f(cr[k], cs[k]) for k in ("exponential", "warm", "optimal", "oracle"))
+            + " | ".join(_f(cr[k], cs[k]) for k in ("exponential", "warm", "optimal", "ceiling"))
             + f" | {_f(r['weighted_ratio'], r['weighted_ratio_sem'])} | "
             + " | ".join(_f(rw[a]["mean"], rw[a]["sem"], 1) for a in ("classical", "weighted", "quantum")) + " |")
     lines.append("")

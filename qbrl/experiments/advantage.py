@@ -50,6 +50,7 @@ __all__ = ["AdvantageSettings", "QUICK", "FULL", "SUITES", "SCHEDULES", "REWARD_
            "advantage_sweep", "series", "row_of", "fit_law", "Series", "AER_BACKENDS"]
 
 SCHEDULES = ("exponential", "warm", "optimal", "oracle")
+RATIO_KEYS = {"exponential": "exponential", "warm": "warm", "optimal": "optimal", "oracle": "ceiling"}
 REWARD_AGENTS = ("classical", "weighted", "quantum")
 AER_BACKENDS = ("aer", "aer-mps")
 
@@ -60,18 +61,24 @@ def _cube(bits: int, noise: float, mix: float) -> str:
 
 SUITES: dict[str, tuple[str, ...]] = {
     "bundled": ("tiger", "robot", "gridworld"),
-    # the √ law: more sensor bits at full mixing (diffuse beliefs, 2^K equiprobable observations)
-    "size": tuple(_cube(k, 0.05, 1.0) for k in (2, 3, 4, 5, 6, 7, 8, 9)),
-    # the same sensor, beliefs more or less diffuse
-    "mixing": tuple(_cube(6, 0.05, m) for m in (0.05, 0.2, 0.5, 0.8)),
-    # informativeness: a noisier sensor at partial mixing
-    "noise": tuple(_cube(6, e, 0.5) for e in (0.01, 0.15, 0.3)),
+    # the √ law: more sensor bits at full mixing (diffuse beliefs, 2^K nearly equiprobable observations)
+    "size": tuple(_cube(k, 0.01, 1.0) for k in range(2, 13)),
+    # the same with a noisy sensor: where likelihood weighting is strong
+    "size-noisy": tuple(_cube(k, 0.1, 1.0) for k in (2, 4, 6, 8, 10)),
+    # the 6-bit sensor, beliefs more or less diffuse (mix=1.0 is in "size")
+    "mixing": tuple(_cube(6, 0.01, m) for m in (0.05, 0.2, 0.5, 0.8)),
+    # informativeness: a noisier sensor at partial mixing (noise=0.01 is in "mixing")
+    "noise": tuple(_cube(6, e, 0.5) for e in (0.0, 0.05, 0.15, 0.3)),
     "ring": ("search:layout=ring,cells=16,bits=4,noise=0.05,mix=0.5",
              "search:layout=ring,cells=64,bits=6,noise=0.05,mix=0.5"),
     "random": ("random:states=4,obs=4,max_parents=2,obs_noise=0.05,mix=0.5,seed=1",
                "random:states=5,obs=6,max_parents=2,obs_noise=0.05,mix=0.5,seed=2",
                "random:states=5,obs=6,max_parents=2,obs_noise=0.4,mix=0.5,seed=2",
                "random:states=6,obs=3,max_parents=2,obs_values=4,obs_concentration=0.1,seed=3"),
+    # flat Cassandra POMDPs with many states and observations (the file format of the benchmarks)
+    "sparse": ("sparse:states=30,observations=17,actions=3,seed=1",
+               "sparse:states=60,observations=21,actions=3,seed=2",
+               "sparse:states=100,observations=40,actions=3,successors=8,seed=3"),
 }
 QUICK_SUITE = ("tiger", _cube(3, 0.05, 1.0), _cube(5, 0.05, 1.0), _cube(4, 0.05, 0.3),
                "random:states=4,obs=4,max_parents=2,obs_noise=0.05,mix=0.5,seed=1")
@@ -143,7 +150,8 @@ class AdvantageSettings:
 QUICK = AdvantageSettings(problems=QUICK_SUITE, runs=2, steps=3, samples=5,
                           aer_problems=(_cube(3, 0.05, 1.0),), aer_runs=1, aer_steps=2, aer_backend="aer")
 FULL = AdvantageSettings(problems=suite_problems(["all"]), runs=8, steps=10, samples=10,
-                         aer_problems=(_cube(6, 0.05, 1.0), _cube(6, 0.05, 0.5)), aer_runs=2, aer_steps=3)
+                         aer_problems=(_cube(6, 0.01, 1.0), _cube(6, 0.0, 0.5), _cube(6, 0.01, 0.05)),
+                         aer_runs=3, aer_steps=3)
 
 
 def _config(s: AdvantageSettings, problem: str, protocol: str, agent: str, *, schedule: str = "exponential",
@@ -279,8 +287,8 @@ def row_of(s: AdvantageSettings, problem: str, data: dict[str, Series], *, info:
         "backend": s.aer_backend.split("-")[0] if aer else s.backend,
         "simulator": s.aer_backend if aer else s.backend, "runs": int(runs), "steps": int(steps),
         "samples": s.samples, "horizon": s.horizon,
-        "cost_ratio": {k: (_num(v) if v is not None else None) for k, v in ratios.items()},
-        "cost_ratio_sem": {k: (_sem(v) if v is not None else None) for k, v in ratios.items()},
+        "cost_ratio": {RATIO_KEYS[k]: (_num(v) if v is not None else None) for k, v in ratios.items()},
+        "cost_ratio_sem": {RATIO_KEYS[k]: (_sem(v) if v is not None else None) for k, v in ratios.items()},
         "weighted_ratio": _num(weighted), "weighted_ratio_sem": _sem(weighted),
         "c_l_over_q_l": ratio_c, "c_l_over_q_l_sem": _sem(cq), "omega_eff": ratio_c ** 2,
         "queries_per_sample": {

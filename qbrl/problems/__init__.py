@@ -9,7 +9,9 @@
 - a spec ``"<family>:key=value,..."`` of a generated family, one of :data:`FAMILIES`:
   ``"random:states=N,obs=K,max_parents=M,seed=S"`` for a random sparse factored network
   (:mod:`qbrl.problems.random_ddn`), ``"search:bits=K,noise=E,mix=M"`` for a search problem
-  (:mod:`qbrl.problems.search`). A generated network's name is its canonical spec.
+  (:mod:`qbrl.problems.search`), ``"sparse:states=N,observations=O"`` for a flat sparse
+  Cassandra POMDP (:func:`qbrl.problems.synthetic.sparse_from_spec`). A generated network's name
+  is its canonical spec.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import os
 from collections.abc import Callable
 
 from ..model import DynamicDecisionNetwork
-from . import random_ddn, search
+from . import random_ddn, search, synthetic
 from .paper import gridworld, robot, tiger
 from .search import search_problem, search_spec
 
@@ -35,8 +37,10 @@ BUNDLED: dict[str, Callable[[], DynamicDecisionNetwork]] = {
 FAMILIES: dict[str, Callable[[str], DynamicDecisionNetwork]] = {
     "random": random_ddn.from_spec,
     "search": search.from_spec,
+    "sparse": synthetic.sparse_from_spec,
 }
-_SPEC_FORMATS = "'random:states=N,obs=K,max_parents=M,seed=S' or 'search:bits=K,noise=E,mix=M'"
+_SPEC_FORMATS = ("'random:states=N,obs=K,max_parents=M,seed=S', 'search:bits=K,noise=E,mix=M' or "
+                 "'sparse:states=N,observations=O'")
 
 
 def load(spec: str | os.PathLike) -> DynamicDecisionNetwork:

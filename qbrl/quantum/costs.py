@@ -15,10 +15,11 @@ __all__ = ["theta", "acceptance_probability", "expected_cost", "optimal_k", "cos
 
 
 def theta(p: float) -> float:
-    """θ = arcsin(sqrt(p)) for an evidence probability p in [0, 1]."""
-    if not 0.0 <= p <= 1.0:
+    """θ = arcsin(sqrt(p)) for an evidence probability p in [0, 1] (rounding within 1e-9 of the
+    ends is clamped: exact inference can sum to 1 + 1 ulp)."""
+    if not -1e-9 <= p <= 1.0 + 1e-9:
         raise ValueError(f"evidence probability must be in [0, 1], got {p}")
-    return math.asin(math.sqrt(p))
+    return math.asin(math.sqrt(min(max(p, 0.0), 1.0)))
 
 
 def acceptance_probability(k, p: float):

@@ -1,0 +1,125 @@
+"""``qbrl advantage --quick`` end to end (the JSON contract, ratios recomputed from the CSV) and
+the law fit on synthetic rows with a known answer."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections import defaultdict
+
+import numpy as np
+import pytest
+
+from qbrl.cli import main
+from qbrl.experiments import advantage as adv
+
+SMALL = "search:bits=2,noise=0.05,mix=1.0"
+ROW_KEYS = {"problem", "states", "observations", "qubits", "backend", "runs", "steps", "cost_ratio",
+            "weighted_ratio", "c_l_over_q_l", "reward"}
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("advantage")
+    rc = main(["advantage", "--quick", "--suite", f"tiger;{SMALL}", "--aer-problems", SMALL, "--runs", "3",
+               "--steps", "2", "--aer-runs", "2", "--aer-steps", "2", "--out", str(out), "--workers", "2"])
+    assert rc == 0
+    return out
+
+
+def test_json_contract(quick):
+    doc = json.loads((quick / "advantage.json").read_text())
+    assert set(doc) >= {"rows", "law"} and set(doc["law"]) >= {"slope", "slope_sem"}
+    rows = doc["rows"]
+    assert [(r["problem"], r["backend"]) for r in rows] == [("tiger", "ideal"), (SMALL, "ideal"), (SMALL, "aer")]
+    for r in rows:
+        assert ROW_KEYS <= set(r)
+        assert set(r["cost_ratio"]) == {"exponential", "warm", "optimal", "ceiling"}
+        assert set(r["reward"]) == {"classical", "weighted", "quantum"}
+        for v in r["reward"].values():
+            assert set(v) == {"mean", "sem"}
+    tiger, small, aer = rows
+    assert (tiger["states"], tiger["observations"], tiger["qubits"]) == (2, 2, 3)
+    assert (small["states"], small["observations"], small["qubits"]) == (4, 4, 7)  # + ancilla
+    assert (aer["runs"], aer["steps"], small["runs"], small["steps"]) == (2, 2, 3, 2)
+    assert aer["cost_ratio"]["warm"] is None and aer["cost_ratio"]["exponential"] > 0
+    assert small["omega_eff"] == pytest.approx(small["c_l_over_q_l"] ** 2)
+    assert small["c_l_over_q_l"] == pytest.approx(2.0, rel=1e-9)  # 4 equiprobable observations: √4
+    for name in ("advantage.md", "advantage.csv", "advantage_ratio_vs_omega.png", "advantage_reward.png"):
+        assert (quick / name).stat().st_size > 0
+
+
+def _per_run(rows, label):
+    runs = defaultdict(list)
+    for r in rows:
+        if r["label"] == label:
+            runs[int(r["run"])].append(r)
+    return {k: sorted(v, key=lambda r: int(r["t"])) for k, v in sorted(runs.items())}
+
+
+def _qpe(rs, steps=None):
+    rs = rs[:steps] if steps else rs
+    q = sum(float(r["belief_queries"]) + float(r["update_queries"]) for r in rs)
+    e = sum(float(r["belief_effective"]) + float(r["update_effective"]) for r in rs)
+    return q / e
+
+
+def test_ratios_recomputed_from_csv(quick):
+    doc = json.loads((quick / "advantage.json").read_text())
+    rows = list(csv.DictReader(open(quick / "advantage.csv", newline="")))
+    lab = lambda proto, tag: f"advantage/{SMALL}/{proto}/{tag}"  # noqa: E731
+    cl = _per_run(rows, lab("samples", "classical"))
+    for row, qtag, steps in ((doc["rows"][1], "quantum-exponential-ideal", None),
+                             (doc["rows"][2], "quantum-exponential-aer", 2)):
+        qu = _per_run(rows, lab("samples", qtag))
+        ratios = [_qpe(cl[r], steps) / _qpe(qu[r], steps) for r in qu]
+        assert row["cost_ratio"]["exponential"] == pytest.approx(np.mean(ratios), rel=1e-12)
+        assert row["cost_ratio_sem"]["exponential"] == pytest.approx(np.std(ratios, ddof=1) / math.sqrt(len(ratios)))
+        we = _per_run(rows, lab("samples", "weighted"))
+        w = [_qpe(we[r], steps) / _qpe(qu[r], steps) for r in qu]
+        assert row["weighted_ratio"] == pytest.approx(np.mean(w), rel=1e-12)
+    # the weighting agent's effective samples are ESS values, not counts: below its positive draws
+    we = _per_run(rows, lab("samples", "weighted"))
+    eff = sum(float(r["belief_effective"]) for rs in we.values() for r in rs)
+    acc = sum(float(r["belief_accepted"]) for rs in we.values() for r in rs)
+    assert 0 < eff < acc
+
+
+def test_fit_law_recovers_a_known_power_law():
+    rng = np.random.default_rng(0)
+    omega = np.geomspace(2, 2000, 12)
+    true = np.sqrt(omega) / 1.9
+    rows = [{"backend": "ideal", "omega_eff": o, "cost_ratio": {"exponential": t * math.exp(rng.normal(0, 0.02))},
+             "cost_ratio_sem": {"exponential": 0.02 * t}} for o, t in zip(omega, true)]
+    law = adv.fit_law(rows)
+    assert law["points"] == 12
+    assert abs(law["slope"] - 0.5) < 4 * law["slope_sem"] and law["slope_sem"] < 0.02
+    assert law["overhead"] == pytest.approx(1.9, rel=0.03)
+    assert adv.predicted_ratio(law, 10.0) == pytest.approx(10.0 / 1.9, rel=0.05)
+    assert adv.fit_law(rows[:2])["slope"] is None  # two points give no error
+    rows.append({"backend": "aer", "omega_eff": 5.0, "cost_ratio": {"exponential": 100.0},
+                 "cost_ratio_sem": {"exponential": 1.0}})
+    assert adv.fit_law(rows)["points"] == 12  # Aer rows confirm; they are not fitted
+
+
+def test_suites_and_settings():
+    assert adv.suite_problems(["bundled"]) == ("tiger", "robot", "gridworld")
+    assert adv.suite_problems(["tiger", "bundled", "x.pomdp"]) == ("tiger", "robot", "gridworld", "x.pomdp")
+    assert adv.suite_problems([], quick=True) == adv.QUICK_SUITE
+    with pytest.raises(ValueError, match="runs"):
+        adv.AdvantageSettings(problems=("tiger",), runs=0)
+    with pytest.raises(ValueError, match="fit inside"):
+        adv.AdvantageSettings(problems=("tiger",), runs=2, aer_problems=("tiger",), aer_runs=3)
+    with pytest.raises(ValueError, match="backend"):
+        adv.AdvantageSettings(problems=("tiger",), backend="gpu")
+    sweep = adv.advantage_sweep(adv.QUICK)
+    labels = [c.label for c in sweep.configs]
+    assert len(labels) == len(set(labels))
+    assert sweep.configs[0].backend == "aer"  # Aer first: it takes longest
+
+
+def test_bad_suite_problem_is_named(tmp_path, capsys):
+    rc = main(["advantage", "--suite", "no-such-problem", "--out", str(tmp_path / "o")])
+    assert rc == 2 or rc == 1
+    assert "no-such-problem" in capsys.readouterr().err
