@@ -164,6 +164,25 @@ def structurally_impossible(ddn: DynamicDecisionNetwork, a: int, wanted: dict[st
     return False
 
 
+def _evidence_query(ddn, belief, action, observation, accepted, budget, max_queries):
+    """The checks and tables of one belief-update query (rejection and weighted sampling):
+    ``(a, o, belief cdf, wanted observation values, exact P(o | b, a) or None, sampling plan)``.
+    Raises for bad stop rules and for evidence known to be impossible."""
+    check_stop_rule(accepted, budget)
+    if int(max_queries) != max_queries or max_queries < 1:
+        raise ValueError(f"max_queries must be a positive int, got {max_queries!r}")
+    if budget is not None and budget > max_queries:
+        raise ValueError(f"budget={budget} exceeds max_queries={max_queries}")
+    a = ddn.action_index(action)
+    o = ddn.observation_index(observation)
+    b = ddn.validate_belief(belief)
+    wanted = ddn.observation_values(o)
+    p_exact = evidence_probability(ddn, b, a, o) if transition_kernel(ddn, a) is not None else None
+    if p_exact == 0.0 or structurally_impossible(ddn, a, wanted):
+        raise impossible_evidence(ddn, a, o)
+    return a, o, _cdf(b), wanted, p_exact, _plan(ddn, a, _query_names(ddn))
+
+
 def rejection_sample(
     ddn: DynamicDecisionNetwork,
     belief: Any,
@@ -187,24 +206,10 @@ def rejection_sample(
     Returns ``(samples, stats)`` with samples ``(n, len(ddn.next_states))`` in ``ddn.next_states``
     order.
     """
-    check_stop_rule(accepted, budget)
-    if int(max_queries) != max_queries or max_queries < 1:
-        raise ValueError(f"max_queries must be a positive int, got {max_queries!r}")
-    if budget is not None and budget > max_queries:
-        raise ValueError(f"budget={budget} exceeds max_queries={max_queries}")
     t0 = time.perf_counter()
     gen = as_generator(rng)
-    a = ddn.action_index(action)
-    o = ddn.observation_index(observation)
-    b = ddn.validate_belief(belief)
-    cdf = _cdf(b)
-    wanted = ddn.observation_values(o)
-    p_exact = None
-    if transition_kernel(ddn, a) is not None:
-        p_exact = evidence_probability(ddn, b, a, o)
-    if p_exact == 0.0 or structurally_impossible(ddn, a, wanted):
-        raise impossible_evidence(ddn, a, o)
-    plan = _plan(ddn, a, _query_names(ddn))
+    a, o, cdf, wanted, p_exact, plan = _evidence_query(ddn, belief, action, observation, accepted, budget,
+                                                       max_queries)
     ocols = [plan.col[n] for n in ddn.observations]
     ovals = np.array([wanted[n] for n in ddn.observations])
     qcols = [plan.col[n] for n in ddn.next_states]
@@ -314,22 +319,10 @@ def weighted_sample(
     >>> st.queries, st.accepted == x.shape[0] == w.shape[0], 0 < st.ess <= st.accepted
     (100, True, True)
     """
-    check_stop_rule(accepted, budget)
-    if int(max_queries) != max_queries or max_queries < 1:
-        raise ValueError(f"max_queries must be a positive int, got {max_queries!r}")
-    if budget is not None and budget > max_queries:
-        raise ValueError(f"budget={budget} exceeds max_queries={max_queries}")
     t0 = time.perf_counter()
     gen = as_generator(rng)
-    a = ddn.action_index(action)
-    o = ddn.observation_index(observation)
-    b = ddn.validate_belief(belief)
-    cdf = _cdf(b)
-    wanted = ddn.observation_values(o)
-    p_exact = evidence_probability(ddn, b, a, o) if transition_kernel(ddn, a) is not None else None
-    if p_exact == 0.0 or structurally_impossible(ddn, a, wanted):
-        raise impossible_evidence(ddn, a, o)
-    plan = _plan(ddn, a, _query_names(ddn))
+    a, o, cdf, wanted, p_exact, plan = _evidence_query(ddn, belief, action, observation, accepted, budget,
+                                                       max_queries)
     evidence = {plan.col[n]: int(wanted[n]) for n in ddn.observations}
     qcols = [plan.col[n] for n in ddn.next_states]
 

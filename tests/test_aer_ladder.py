@@ -88,3 +88,23 @@ def test_ladder_same_seed_same_samples_and_mixed_widths(monkeypatch):
 def test_ladder_flag_is_checked():
     with pytest.raises(TypeError, match="ladder"):
         AerExecutor(ladder="yes")
+
+
+def test_ladder_on_the_matrix_product_state_method():
+    """``backend="aer-mps"``: Aer's exact MPS method behind the same ladder, same laws."""
+    from qbrl.quantum import make_executor
+
+    exe = make_executor("aer-mps")
+    assert exe.label == "aer-mps"
+    d = chain(0.05)
+    th = math.asin(math.sqrt(0.05))
+    for k in (0, 3):
+        s, st = rejection_sample(d, [0.5, 0.5], 0, 1, budget=(2 * k + 1) * 2000, schedule=k,
+                                 backend=AerExecutor(ladder=True, method="matrix_product_state"), rng=10 + k)
+        lo, hi = sst.binom.ppf([ALPHA / 2, 1 - ALPHA / 2], 2000, math.sin((2 * k + 1) * th) ** 2)
+        assert lo <= st.accepted <= hi, f"k={k}: {st.accepted} not in [{lo}, {hi}]"
+    ddn = qbrl.load("robot")
+    qs = _all_queries(ddn, 800)[:3]
+    for q, (x, st) in zip(qs, sample_many(qs, backend=exe, rng=4)):
+        assert st.backend == "aer-mps"
+        assert_matches(counts_of(ddn, x), ex.belief_update(ddn, q.belief, q.action, q.observation), q.label)

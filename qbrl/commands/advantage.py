@@ -28,7 +28,8 @@ HELP = "map where the quantum belief update pays: cost ratios vs classical and w
 __all__ = ["HELP", "add_arguments", "run", "main", "settings", "on_interrupt"]
 
 
-def _ints(text: str) -> int:
+def positive_int(text: str) -> int:
+    """argparse type: a positive int."""
     try:
         v = int(text)
     except ValueError:
@@ -54,11 +55,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--aer-backend", default=None, choices=("aer", "aer-mps"),
                    help="Aer method of the Aer rows: aer (statevector) or aer-mps (matrix product state, exact; "
                         "default in the full map, faster on these factored circuits)")
-    p.add_argument("--runs", type=_ints, default=None, help="runs per configuration (default 8; quick 2)")
-    p.add_argument("--steps", type=_ints, default=None, help="steps per run (default 10; quick 3)")
-    p.add_argument("--aer-runs", type=_ints, default=None, help="runs of the Aer rows (default 2; quick 1)")
-    p.add_argument("--aer-steps", type=_ints, default=None, help="steps of the Aer rows (default 3; quick 2)")
-    p.add_argument("--samples", type=_ints, default=None, help="l: effective samples per belief update, also n = m "
+    p.add_argument("--runs", type=positive_int, default=None, help="runs per configuration (default 8; quick 2)")
+    p.add_argument("--steps", type=positive_int, default=None, help="steps per run (default 10; quick 3)")
+    p.add_argument("--aer-runs", type=positive_int, default=None, help="runs of the Aer rows (default 2; quick 1)")
+    p.add_argument("--aer-steps", type=positive_int, default=None, help="steps of the Aer rows (default 3; quick 2)")
+    p.add_argument("--samples", type=positive_int, default=None, help="l: effective samples per belief update, also n = m "
                    "(default 10; quick 5)")
     p.add_argument("--seed", type=int, default=0, help="seed of the whole map (default 0)")
     p.add_argument("--out", default="advantage", help="output folder (default ./advantage)")
@@ -125,38 +126,21 @@ def _qubits(ddn) -> int | None:
 
 def run(args: argparse.Namespace) -> int:
     from ..experiments import advantage as adv
-    from ..experiments.sweeps import (
-        SweepProgress,
-        count_finished_runs,
-        make_executor,
-        read_rows,
-        run_sweep,
-        sweep_rows,
-    )
+    from ..experiments.sweeps import read_rows, sweep_rows
     from ..io import check_output_dir, write_text
+    from .sweeping import check_resume, execute_sweep
 
     s = settings(args)
     out = check_output_dir(args.out, flag="--out")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     csv_path = out / "advantage.csv"
-    if not args.resume and not args.force and csv_path.exists() and count_finished_runs(csv_path):
-        raise ValueError(f"{csv_path} holds {count_finished_runs(csv_path)} finished run(s); --no-resume would "
-                         "discard them: pass --force as well, or use another --out")
+    check_resume(csv_path, resume=args.resume, force=args.force)
     infos = {p: adv.problem_info(p, qubits=_qubits) for p in s.problems}  # loads every problem first
     t0 = time.perf_counter()
     sweep = adv.advantage_sweep(s)
-    ex = make_executor(args.scheduler, workers=args.workers)
-    try:
-        res = run_sweep(sweep, csv_path, executor=ex, resume=args.resume,
-                        progress=SweepProgress("qbrl advantage", enabled=args.progress))
-    except KeyboardInterrupt:
-        from .reproduce import _stop
-
-        _stop(ex)
-        raise
-    else:
-        ex.shutdown(wait=True, cancel_futures=True)
+    res = execute_sweep(sweep, csv_path, name="qbrl advantage", scheduler=args.scheduler, workers=args.workers,
+                        resume=args.resume, progress=args.progress)
     wall = time.perf_counter() - t0
     data = adv.series(sweep_rows(read_rows(res.path), sweep))
     rows = [adv.row_of(s, p, data, info=infos[p]) for p in s.problems]

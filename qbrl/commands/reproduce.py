@@ -143,35 +143,20 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     if not args.scheduler_timeout > 0:
         raise ValueError(f"--scheduler-timeout must be > 0, got {args.scheduler_timeout}")
-    from ..experiments.sweeps import (
-        SweepProgress,
-        count_finished_runs,
-        make_executor,
-        read_rows,
-        run_sweep,
-        sweep_rows,
-    )
+    from ..experiments.sweeps import read_rows, sweep_rows
     from ..io import write_text
     from . import reproduce_table as rt
     from .reproduce_figures import draw_figures
+    from .sweeping import check_resume, execute_sweep
 
     csv_path = out / "sweep.csv"
-    if not args.resume and not args.force and csv_path.exists() and count_finished_runs(csv_path):
-        raise ValueError(f"{csv_path} holds {count_finished_runs(csv_path)} finished run(s); --no-resume would "
-                         "discard them: pass --force as well, or use another --out")
+    check_resume(csv_path, resume=args.resume, force=args.force)
     t_start = time.perf_counter()
     sd = rt.seeds(s)
     sweep = rt.build_sweep(s, sd)
     t0 = time.perf_counter()
-    ex = make_executor(args.scheduler, workers=args.workers, timeout=args.scheduler_timeout)
-    try:
-        res = run_sweep(sweep, csv_path, executor=ex, resume=args.resume,
-                        progress=SweepProgress("qbrl reproduce", enabled=args.progress))
-    except KeyboardInterrupt:
-        _stop(ex)
-        raise
-    else:
-        ex.shutdown(wait=True, cancel_futures=True)
+    res = execute_sweep(sweep, csv_path, name="qbrl reproduce", scheduler=args.scheduler, workers=args.workers,
+                        resume=args.resume, progress=args.progress, timeout=args.scheduler_timeout)
     sweep_wall = time.perf_counter() - t0
     rows = sweep_rows(read_rows(res.path), sweep)
     results = rt.results(rows, s)
@@ -205,17 +190,6 @@ def run(args: argparse.Namespace) -> int:
           f"figure 1 {bench_wall:.1f} s; {meta['wall_s_total']:.1f} s in all")
     print(f"wrote {out / 'table.md'}, {out / 'table.json'}, {res.path} and {len(written)} figures in {figs}")
     return 0
-
-
-def _stop(ex) -> None:
-    """On Ctrl-C: cancel what has not started and stop the pool's workers now (their runs are redone)."""
-    procs = list((getattr(ex, "_processes", None) or {}).values())
-    for p in procs:
-        p.terminate()
-    try:
-        ex.shutdown(wait=False, cancel_futures=True)
-    except Exception:  # noqa: BLE001 - best effort on the way out
-        pass
 
 
 def main(argv: list[str] | None = None) -> int:
