@@ -123,3 +123,19 @@ def test_bad_suite_problem_is_named(tmp_path, capsys):
     rc = main(["advantage", "--suite", "no-such-problem", "--out", str(tmp_path / "o")])
     assert rc == 2 or rc == 1
     assert "no-such-problem" in capsys.readouterr().err
+
+
+def test_script_quick_prints_the_json(tmp_path):
+    """``scripts/advantage_map.py --quick --json`` as CI runs it: the default quick map."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "advantage_map.py"
+    out = subprocess.run([sys.executable, str(script), "--quick", "--json", "--no-figures", "--workers", "2",
+                          "--out", str(tmp_path / "q")], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    doc = json.loads(out.stdout)
+    assert [r["problem"] for r in doc["rows"] if r["backend"] == "ideal"] == list(adv.QUICK_SUITE)
+    assert [r["backend"] for r in doc["rows"]].count("aer") == 1
+    assert doc["law"]["points"] >= 3 and doc["law"]["slope"] is not None

@@ -8,6 +8,8 @@ When this fails after an intended change, regenerate with
 from __future__ import annotations
 
 import json
+import math
+import re
 from pathlib import Path
 
 import pytest
@@ -17,6 +19,18 @@ from qbrl.compile.inspect import MANIFEST, PAPER_ANCHOR, WRITE_PROBLEMS, write_c
 
 ROOT = Path(__file__).resolve().parents[1] / "circuits"
 REGEN = "python scripts/inspect_circuits.py --write circuits/"
+
+
+_FLOAT = re.compile(r"-?\d+\.\d+(?:[eE][-+]?\d+)?")
+
+
+def _same_qasm(a: str, b: str, rel: float = 1e-12) -> bool:
+    """Equal text, with every decimal number equal to ``rel`` (the last digits of an angle depend
+    on the machine's floating point, e.g. its BLAS or instruction set)."""
+    if _FLOAT.sub("#", a) != _FLOAT.sub("#", b):
+        return False
+    xs, ys = _FLOAT.findall(a), _FLOAT.findall(b)
+    return all(math.isclose(float(x), float(y), rel_tol=rel, abs_tol=1e-13) for x, y in zip(xs, ys))
 
 
 def _committed():
@@ -52,7 +66,8 @@ def test_recompiled_circuits_match_manifest(problem, tmp_path):
             assert e[key] == o[key], f"{f}: {key} drifted; run {REGEN}"
         for comp in e["resources"]:
             assert e["resources"][comp] == o["resources"][comp], f"{f}: resources of {comp} drifted{hint}; run {REGEN}"
-        assert (tmp_path / f).read_text() == (ROOT / f).read_text(), f"{f}: QASM text drifted{hint}; run {REGEN}"
+        assert _same_qasm((tmp_path / f).read_text(), (ROOT / f).read_text()), \
+            f"{f}: QASM text drifted{hint}; run {REGEN}"
 
 
 def test_manifest_records_the_tiger_anchor():
@@ -61,3 +76,10 @@ def test_manifest_records_the_tiger_anchor():
             assert e["paper_anchor"]["G"] == PAPER_ANCHOR["G"]
             g = e["resources"]["G"]
             assert e["paper_anchor"]["G_size_ratio"] == round(6373 / g["size"], 1) >= 50
+
+
+def test_qasm_comparison_tolerates_last_digits_only():
+    a = "rz(0.7853981632362490184) q[0];\nrz(-1.5e-3) q[1];"
+    assert _same_qasm(a, "rz(0.7853981632362490186) q[0];\nrz(-1.5e-3) q[1];")
+    assert not _same_qasm(a, "rz(0.785398163) q[0];\nrz(-1.5e-3) q[1];")
+    assert not _same_qasm(a, "rz(0.7853981632362490184) q[1];\nrz(-1.5e-3) q[1];")
