@@ -315,7 +315,7 @@ def weighted_sample(
 
     >>> import qbrl
     >>> tiger = qbrl.load("tiger")
-    >>> x, w, st = weighted_sample(tiger, tiger.initial_belief(), "listen", "hear-left", budget=100, rng=0)
+    >>> x, w, st = weighted_sample(tiger, tiger.initial_belief(), "listen", "hear-door-1", budget=100, rng=0)
     >>> st.queries, st.accepted == x.shape[0] == w.shape[0], 0 < st.ess <= st.accepted
     (100, True, True)
     """

@@ -102,7 +102,7 @@ def test_argparse_rejects_bad_flags(capsys):
     with pytest.raises(SystemExit) as exc:  # --backend lists its choices
         main(["run", "tiger", "--backend", "qpu"])
     assert exc.value.code == 2
-    assert "choose from 'aer', 'ideal', 'statevector'" in capsys.readouterr().err
+    assert "choose from 'aer', 'aer-mps', 'ideal', 'statevector'" in capsys.readouterr().err
 
 
 class _Terminal(io.StringIO):
