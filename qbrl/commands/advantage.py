@@ -138,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
     check_resume(csv_path, resume=args.resume, force=args.force)
     infos = {p: adv.problem_info(p, qubits=_qubits) for p in s.problems}  # loads every problem first
     t0 = time.perf_counter()
-    sweep = adv.advantage_sweep(s)
+    sweep = adv.advantage_sweep(s, {p: i["states"] for p, i in infos.items()})
     res = execute_sweep(sweep, csv_path, name="qbrl advantage", scheduler=args.scheduler, workers=args.workers,
                         resume=args.resume, progress=args.progress)
     wall = time.perf_counter() - t0

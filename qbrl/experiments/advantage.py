@@ -62,7 +62,7 @@ def _cube(bits: int, noise: float, mix: float) -> str:
 SUITES: dict[str, tuple[str, ...]] = {
     "bundled": ("tiger", "robot", "gridworld"),
     # the √ law: more sensor bits at full mixing (diffuse beliefs, 2^K nearly equiprobable observations)
-    "size": tuple(_cube(k, 0.01, 1.0) for k in range(2, 13)),
+    "size": tuple(_cube(k, 0.01, 1.0) for k in range(2, 12)),
     # the same with a noisy sensor: where likelihood weighting is strong
     "size-noisy": tuple(_cube(k, 0.1, 1.0) for k in (2, 4, 6, 8, 10)),
     # the 6-bit sensor, beliefs more or less diffuse (mix=1.0 is in "size")
@@ -110,7 +110,8 @@ def suite_problems(names: Iterable[str], *, quick: bool = False) -> tuple[str, .
 class AdvantageSettings:
     """What one advantage map runs: l = ``samples`` effective samples per belief update (n = m = l
     for the reward and observation estimators unless given), H = ``horizon``; ``runs`` × ``steps``
-    on the ideal backend; ``aer_runs`` × ``aer_steps`` for the Aer rows of ``aer_problems`` on
+    on the ideal backend (problems with more than ``big_states`` states: ``big_runs`` runs, their
+    trees cost the most); ``aer_runs`` × ``aer_steps`` for the Aer rows of ``aer_problems`` on
     ``aer_backend`` ("aer" or "aer-mps")."""
 
     problems: tuple[str, ...]
@@ -126,11 +127,13 @@ class AdvantageSettings:
     aer_backend: str = "aer-mps"
     observation_samples: int | None = None
     reward_samples: int | None = None
+    big_states: int = 300
+    big_runs: int = 4
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "problems", tuple(self.problems))
         object.__setattr__(self, "aer_problems", tuple(self.aer_problems))
-        for name in ("runs", "steps", "samples", "horizon", "aer_runs", "aer_steps"):
+        for name in ("runs", "steps", "samples", "horizon", "aer_runs", "aer_steps", "big_states", "big_runs"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"AdvantageSettings.{name} must be a positive int, got {v!r}")
@@ -150,41 +153,46 @@ class AdvantageSettings:
 QUICK = AdvantageSettings(problems=QUICK_SUITE, runs=2, steps=3, samples=5,
                           aer_problems=(_cube(3, 0.05, 1.0),), aer_runs=1, aer_steps=2, aer_backend="aer")
 FULL = AdvantageSettings(problems=suite_problems(["all"]), runs=8, steps=10, samples=10,
-                         aer_problems=(_cube(6, 0.01, 1.0), _cube(6, 0.0, 0.5), _cube(6, 0.01, 0.05)),
-                         aer_runs=3, aer_steps=3)
+                         aer_problems=(_cube(6, 0.01, 1.0), _cube(6, 0.0, 0.5)), aer_runs=2, aer_steps=3)
 
 
 def _config(s: AdvantageSettings, problem: str, protocol: str, agent: str, *, schedule: str = "exponential",
-            backend: str = "ideal", aer: bool = False) -> SweepConfig:
+            backend: str = "ideal", aer: bool = False, runs: int | None = None) -> SweepConfig:
     tag = f"{agent}-{schedule}-{backend}" if agent == "quantum" else agent
     return SweepConfig(
         problem=problem, agent=agent, backend=backend, protocol=protocol, schedule=schedule,
         horizon=s.horizon, samples=s.samples, reward_samples=s.reward_samples,
         observation_samples=s.observation_samples, steps=s.aer_steps if aer else s.steps,
-        runs=s.aer_runs if aer else None, label=f"advantage/{problem}/{protocol}/{tag}")
+        runs=s.aer_runs if aer else runs, label=f"advantage/{problem}/{protocol}/{tag}")
 
 
-def configs_of(s: AdvantageSettings, problem: str, *, aer: bool = False) -> dict[tuple[str, str, str], SweepConfig]:
-    """``{(protocol, agent, schedule): SweepConfig}`` of one problem (the ideal sweep, or its Aer part)."""
+def configs_of(s: AdvantageSettings, problem: str, *, aer: bool = False,
+               states: int | None = None) -> dict[tuple[str, str, str], SweepConfig]:
+    """``{(protocol, agent, schedule): SweepConfig}`` of one problem (the ideal sweep, or its Aer
+    part); ``states`` (the problem's state count) decides the ``big_runs`` override."""
     if aer:
         b = s.aer_backend
         return {("samples", "quantum", "exponential"): _config(s, problem, "samples", "quantum", backend=b, aer=True),
                 ("budget", "quantum", "exponential"): _config(s, problem, "budget", "quantum", backend=b, aer=True)}
+    runs = min(s.big_runs, s.runs) if states is not None and states > s.big_states else None
     out = {}
     for agent in ("classical", "weighted"):
-        out[("samples", agent, "")] = _config(s, problem, "samples", agent)
+        out[("samples", agent, "")] = _config(s, problem, "samples", agent, runs=runs)
     for sch in SCHEDULES:
-        out[("samples", "quantum", sch)] = _config(s, problem, "samples", "quantum", schedule=sch, backend=s.backend)
+        out[("samples", "quantum", sch)] = _config(s, problem, "samples", "quantum", schedule=sch, backend=s.backend,
+                                                   runs=runs)
     for agent in ("classical", "weighted"):
-        out[("budget", agent, "")] = _config(s, problem, "budget", agent)
-    out[("budget", "quantum", "exponential")] = _config(s, problem, "budget", "quantum", backend=s.backend)
+        out[("budget", agent, "")] = _config(s, problem, "budget", agent, runs=runs)
+    out[("budget", "quantum", "exponential")] = _config(s, problem, "budget", "quantum", backend=s.backend, runs=runs)
     return out
 
 
-def advantage_sweep(s: AdvantageSettings) -> Sweep:
-    """One sweep of every configuration (the Aer ones first: they take longest)."""
+def advantage_sweep(s: AdvantageSettings, states: dict[str, int] | None = None) -> Sweep:
+    """One sweep of every configuration (the Aer ones first: they take longest); ``states``
+    (problem -> state count) marks the big problems."""
+    states = states or {}
     cfgs = [c for p in s.aer_problems for c in configs_of(s, p, aer=True).values()]
-    cfgs += [c for p in s.problems for c in configs_of(s, p).values()]
+    cfgs += [c for p in s.problems for c in configs_of(s, p, states=states.get(p)).values()]
     return Sweep(tuple(cfgs), runs=s.runs, seed=s.seed)
 
 
@@ -256,7 +264,7 @@ def _sem(e: Estimate) -> float | None:
 def row_of(s: AdvantageSettings, problem: str, data: dict[str, Series], *, info: dict,
            aer: bool = False) -> dict:
     """One row of the map (see the module docstring); ``info`` holds the problem's sizes."""
-    ideal = configs_of(s, problem)
+    ideal = configs_of(s, problem, states=info["states"])
     get = {k: data[c.hash()] for k, c in ideal.items()}
     if aer:
         mine = {k: data[c.hash()] for k, c in configs_of(s, problem, aer=True).items()}
