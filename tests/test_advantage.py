@@ -139,3 +139,12 @@ def test_script_quick_prints_the_json(tmp_path):
     assert [r["problem"] for r in doc["rows"] if r["backend"] == "ideal"] == list(adv.QUICK_SUITE)
     assert [r["backend"] for r in doc["rows"]].count("aer") == 1
     assert doc["law"]["points"] >= 3 and doc["law"]["slope"] is not None
+
+
+def test_big_problems_run_fewer_runs():
+    s = adv.AdvantageSettings(problems=("tiger", "search:bits=9,noise=0.01,mix=1.0"), runs=8, big_states=300,
+                              big_runs=3)
+    sweep = adv.advantage_sweep(s, {"tiger": 2, "search:bits=9,noise=0.01,mix=1.0": 512})
+    runs = {c.problem: c.runs for c in sweep.configs}
+    assert runs == {"tiger": None, "search:bits=9,noise=0.01,mix=1.0": 3}
+    assert len({c.hash() for c in sweep.configs}) == len(sweep.configs)
