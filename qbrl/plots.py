@@ -211,15 +211,23 @@ def plot_advantage_ratio(ax, rows: Sequence[Mapping[str, Any]], law: Mapping[str
 
 def plot_weighted_ratio(ax, rows: Sequence[Mapping[str, Any]]) -> None:
     """Ratio against likelihood weighting (weighting's queries per effective sample ÷ quantum's)
-    vs Ω_eff; above 1 the quantum sampler wins. Error bars ± 1 s.e.m. over runs."""
+    vs Ω_eff; above 1 the quantum sampler wins. ``search:`` rows are grouped by sensor noise,
+    Aer rows drawn hollow. Error bars ± 1 s.e.m. over runs."""
     pts = [r for r in rows if r.get("weighted_ratio")]
-    for backend, marker in (("ideal", "o"), ("aer", "s")):
-        g = [r for r in pts if (r["backend"] == "ideal") == (backend == "ideal")]
-        if g:
-            ax.errorbar([r["omega_eff"] for r in g], [r["weighted_ratio"] for r in g],
-                        yerr=[r["weighted_ratio_sem"] or 0.0 for r in g], fmt=marker, ms=5, capsize=2,
-                        label=f"{'ideal backend' if backend == 'ideal' else 'Aer circuits'}",
-                        mfc="none" if marker == "s" else None)
+    groups: dict[str, list] = {}
+    for r in pts:
+        noise = _spec_value(r["problem"], "noise") if r["problem"].startswith("search:") else None
+        key = f"search, sensor noise {float(noise):g}" if noise is not None else "other problems"
+        groups.setdefault(key, []).append(r)
+    order = sorted(groups, key=lambda k: (k == "other problems", k))
+    for i, key in enumerate(order):
+        for aer in (False, True):
+            g = [r for r in groups[key] if (r["backend"] != "ideal") == aer]
+            if g:
+                ax.errorbar([r["omega_eff"] for r in g], [r["weighted_ratio"] for r in g],
+                            yerr=[r["weighted_ratio_sem"] or 0.0 for r in g], fmt="s" if aer else "o", ms=5,
+                            capsize=2, color=f"C{i}", mfc="none" if aer else None,
+                            label=key + (" (Aer circuits)" if aer else ""))
     ax.axhline(1.0, color="grey", lw=0.8)
     ax.set_xscale("log")
     ax.set_yscale("log")
@@ -260,18 +268,25 @@ def plot_ratio_vs_mixing(ax, rows: Sequence[Mapping[str, Any]]) -> bool:
 
 
 def plot_reward_differences(ax, rows: Sequence[Mapping[str, Any]]) -> None:
-    """Final reward at equal query budget, paired differences to the classical agent per problem
-    (weighted − classical, quantum − classical), error bars ± 2 s.e.m. over runs."""
+    """Final reward at equal query budget: the paired differences to the classical agent per
+    problem (weighted − classical, quantum − classical) in units of their s.e.m. over runs, so
+    problems of any reward scale share one axis; |z| > 2 (dotted lines) is significant."""
     rs = [r for r in rows if r.get("reward_difference")]
     y = np.arange(len(rs))
     for j, (key, lab) in enumerate((("weighted-classical", "weighted − classical"),
                                     ("quantum-classical", "quantum − classical"))):
-        m = [r["reward_difference"][key]["mean"] or 0.0 for r in rs]
-        e = [2 * (r["reward_difference"][key]["sem"] or 0.0) for r in rs]
-        ax.errorbar(m, y + (j - 0.5) * 0.3, xerr=e, fmt="o" if j else "s", ms=4, capsize=2, label=lab)
+        z = []
+        for r in rs:
+            d = r["reward_difference"][key]
+            m, e = d["mean"] or 0.0, d["sem"]
+            z.append(m / e if e else (0.0 if m == 0 else math.copysign(5.0, m)))
+        ax.plot(np.clip(z, -6, 6), y + (j - 0.5) * 0.3, "o" if j else "s", ms=4, label=lab)
+    for x0 in (-2.0, 2.0):
+        ax.axvline(x0, color="grey", lw=0.8, ls=":")
     ax.axvline(0.0, color="grey", lw=0.8)
     ax.set_yticks(y)
-    ax.set_yticklabels([f"{r['problem']} [{r['simulator']}]" for r in rs], fontsize=6)
-    ax.set_xlabel("final cumulative reward difference (equal query budget)")
-    ax.set_title("Reward at equal budget, paired by run (error bars: ± 2 s.e.m.)")
+    names = [r["problem"].rsplit("/", 1)[-1] for r in rs]
+    ax.set_yticklabels([f"{n} [{r['simulator']}]" for n, r in zip(names, rs)], fontsize=6)
+    ax.set_xlabel("paired final-reward difference / its s.e.m. (equal budget; clipped at ±6)")
+    ax.set_title("Reward at equal budget vs the classical agent (|z| > 2: significant)", fontsize=9)
     ax.legend(fontsize=7)

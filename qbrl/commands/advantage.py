@@ -256,7 +256,7 @@ def draw(out: Path, rows: list[dict], law: dict) -> list[Path]:
         save(fig, "advantage_ratio_vs_mixing.png")
     else:
         plt.close(fig)
-    fig, ax = plt.subplots(figsize=(8, 0.3 * len(rows) + 2))
+    fig, ax = plt.subplots(figsize=(9, 0.3 * len(rows) + 2))
     plots.plot_reward_differences(ax, rows)
     save(fig, "advantage_reward.png")
     return written
