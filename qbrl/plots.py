@@ -260,8 +260,9 @@ def plot_ratio_vs_mixing(ax, rows: Sequence[Mapping[str, Any]]) -> bool:
                 fmt="s--", capsize=2, label="vs likelihood weighting (exponential)")
     ax.plot(mix, [r["c_l_over_q_l"] for _, r in pts], "k:", label="c_l/q_l (exact P)")
     ax.axhline(1.0, color="grey", lw=0.6)
+    ax.set_yscale("log")
     ax.set_xlabel("mixing probability (search: mix=)")
-    ax.set_ylabel("cost ratio")
+    ax.set_ylabel("cost ratio (log scale)")
     ax.set_title(f"search:{','.join(key)}: ratio vs mixing (± 1 s.e.m. over runs)", fontsize=9)
     ax.legend(fontsize=7)
     return True

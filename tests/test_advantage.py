@@ -44,6 +44,7 @@ def test_json_contract(quick):
     assert (small["states"], small["observations"], small["qubits"]) == (4, 4, 7)  # + ancilla
     assert (aer["runs"], aer["steps"], small["runs"], small["steps"]) == (2, 2, 3, 2)
     assert aer["cost_ratio"]["warm"] is None and aer["cost_ratio"]["exponential"] > 0
+    assert set(aer["ideal_same_runs"]) == {"exponential", "weighted"} and "ideal_same_runs" not in small
     assert small["omega_eff"] == pytest.approx(small["c_l_over_q_l"] ** 2)
     assert small["c_l_over_q_l"] == pytest.approx(2.0, rel=1e-9)  # 4 equiprobable observations: √4
     for name in ("advantage.md", "advantage.csv", "advantage_ratio_vs_omega.png", "advantage_reward.png"):

@@ -30,7 +30,9 @@ over the ideal rows (exponential schedule), with the slope's standard error; the
 
 Aer rows re-run the quantum agents (exponential schedule) on real circuits, with fewer runs and
 steps; their classical and weighted partners are the ideal sweep's series cut to the same runs
-and steps (the same seeds give the same steps), so the pairing holds.
+and steps (the same seeds give the same steps), so the pairing holds. ``ideal_same_runs`` holds
+the ideal quantum agent's ratios on those runs and steps and whether Aer agrees with them within
+two combined standard errors.
 """
 
 from __future__ import annotations
@@ -266,10 +268,13 @@ def row_of(s: AdvantageSettings, problem: str, data: dict[str, Series], *, info:
     """One row of the map (see the module docstring); ``info`` holds the problem's sizes."""
     ideal = configs_of(s, problem, states=info["states"])
     get = {k: data[c.hash()] for k, c in ideal.items()}
+    same: dict = {}
     if aer:
         mine = {k: data[c.hash()] for k, c in configs_of(s, problem, aer=True).items()}
         runs, steps = s.aer_runs, s.aer_steps
         get = {k: v.cut(runs, steps) for k, v in get.items()}
+        cl_cut, q_cut = get[("samples", "classical", "")], get[("samples", "quantum", "exponential")]
+        same = {"exponential": _ratio(cl_cut, q_cut), "weighted": _ratio(get[("samples", "weighted", "")], q_cut)}
         get.update(mine)
     runs, steps = get[("samples", "classical", "")].shape
     cl = get[("samples", "classical", "")]
@@ -305,11 +310,24 @@ def row_of(s: AdvantageSettings, problem: str, data: dict[str, Series], *, info:
             "quantum": _num(_est(qexp.queries_per_effective())),
         },
         "reward": {a: {"mean": _num(_est(v)), "sem": _sem(_est(v))} for a, v in rewards.items()},
+        **({"ideal_same_runs": _same_runs(ratios["exponential"], weighted, same)} if aer else {}),
         "reward_difference": {k: {"mean": _num(v), "sem": _sem(v),
                                   "significant": bool(_num(v) is not None and _sem(v) is not None
                                                       and abs(v.mean) > 2 * v.sem)}
                               for k, v in diffs.items()},
     }
+
+
+def _same_runs(aer_ratio: Estimate, aer_weighted: Estimate, ideal: dict[str, Estimate]) -> dict:
+    """The ideal backend's ratios on the Aer row's runs and steps, and whether Aer agrees with them
+    (|difference| <= 2 · sqrt(sem_aer² + sem_ideal²))."""
+    out = {}
+    for key, mine in (("exponential", aer_ratio), ("weighted", aer_weighted)):
+        theirs = ideal[key]
+        se = math.hypot(_sem(mine) or 0.0, _sem(theirs) or 0.0)
+        agree = None if not se else bool(abs(mine.mean - theirs.mean) <= 2 * se)
+        out[key] = {"mean": _num(theirs), "sem": _sem(theirs), "agrees": agree}
+    return out
 
 
 def fit_law(rows: Sequence[dict], *, schedule: str = "exponential") -> dict:
