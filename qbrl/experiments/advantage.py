@@ -297,7 +297,7 @@ def row_of(s: AdvantageSettings, problem: str, data: dict[str, Series], *, info:
     return {
         "problem": problem, "states": info["states"], "observations": info["observations"],
         "actions": info["actions"], "qubits": info["qubits"],
-        "backend": s.aer_backend.split("-")[0] if aer else s.backend,
+        "backend": "aer" if aer or s.backend in AER_BACKENDS else s.backend,
         "simulator": s.aer_backend if aer else s.backend, "runs": int(runs), "steps": int(steps),
         "samples": s.samples, "horizon": s.horizon,
         "cost_ratio": {RATIO_KEYS[k]: (_num(v) if v is not None else None) for k, v in ratios.items()},
