@@ -152,23 +152,19 @@ def plot_cost_vs_reward(ax, series: Mapping[str, tuple[Any, Any]], *, bins: int 
 
 
 # ------------------------------------------------------------------ the advantage map
-def _mixing(problem: str) -> float | None:
-    """The ``mix=`` of a ``search:`` spec (None for other problems)."""
-    if not problem.startswith("search:"):
-        return None
-    for part in problem.split(":", 1)[1].split(","):
-        k, _, v = part.partition("=")
-        if k.strip() == "mix":
-            return float(v)
-    return None
-
-
 def _spec_value(problem: str, key: str) -> str | None:
+    """The value of ``key=`` in a family spec such as ``search:bits=6,mix=0.5`` (None if absent)."""
     for part in problem.split(":", 1)[-1].split(","):
         k, _, v = part.partition("=")
         if k.strip() == key:
             return v.strip()
     return None
+
+
+def _mixing(problem: str) -> float | None:
+    """The ``mix=`` of a ``search:`` spec (None for other problems)."""
+    v = _spec_value(problem, "mix") if problem.startswith("search:") else None
+    return None if v is None else float(v)
 
 
 def plot_advantage_ratio(ax, rows: Sequence[Mapping[str, Any]], law: Mapping[str, Any], *,
