@@ -32,6 +32,8 @@ __all__ = [
     "evidence_probability",
     "reward_probabilities",
     "transition_kernel",
+    "next_given_states",
+    "slice_variables",
     "DENSE_LIMIT",
 ]
 
@@ -81,6 +83,34 @@ def transition_kernel(ddn: DynamicDecisionNetwork, action: Any) -> np.ndarray | 
         return k
 
     return _CACHE.get(ddn, ("exact.kernel", a), build)
+
+
+def slice_variables(ddn: DynamicDecisionNetwork) -> tuple[str, ...]:
+    """Next-slice variables a belief update needs: next states, observations and their ancestors
+    (slice-t states and actions excluded), in topological order."""
+    keep = set(ddn.next_states) | set(ddn.observations)
+    for v in list(keep):
+        keep |= nx.ancestors(ddn.graph, v)
+    return tuple(x for x in ddn.topological_order if x in keep and x not in ddn.states and x not in ddn.actions)
+
+
+def next_given_states(ddn: DynamicDecisionNetwork, action: Any, observation: Any, states: Any) -> np.ndarray:
+    """``(m, S')`` rows P(s', o | s_i, a) for the joint state indices ``states`` (m,): the dense
+    kernel's rows where it exists, else one contraction of the slice's CPTs with the observation
+    fixed and the m states as a batch axis (no joint table). Row sums are P(o | s_i, a)."""
+    a = ddn.action_index(action)
+    o = ddn.observation_index(observation)
+    idx = np.asarray(states, dtype=np.int64).reshape(-1)
+    k = transition_kernel(ddn, a)
+    if k is not None:
+        return np.ascontiguousarray(k[idx, :, o])
+    onehot = np.zeros((idx.size, ddn.n_states))
+    onehot[np.arange(idx.size), idx] = 1.0
+    ops, pos = _factors(ddn, a, slice_variables(ddn), ddn.observation_values(o))
+    batch = len(pos)
+    ops = [onehot.reshape(idx.size, *ddn.state_shape), [batch] + [pos[s] for s in ddn.states]] + ops
+    out = np.einsum(*ops, [batch] + [pos[n] for n in ddn.next_states], optimize="greedy")
+    return out.reshape(idx.size, -1)
 
 
 def _obs_matrix(ddn, a):

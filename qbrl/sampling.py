@@ -20,12 +20,12 @@ import math
 import time
 from typing import Any
 
-import networkx as nx
 import numpy as np
 
 from .derived import DerivedCache
 from .errors import BudgetExhausted
-from .exact import evidence_probability, impossible_evidence, transition_kernel
+from .evaluations import draw_evaluations, proposal_evaluations
+from .exact import evidence_probability, impossible_evidence, next_given_states, slice_variables, transition_kernel
 from .model import DynamicDecisionNetwork
 from .rng import RngLike, as_generator
 from .stats import SamplingStats
@@ -39,6 +39,7 @@ __all__ = [
     "structurally_impossible",
     "check_stop_rule",
     "weighted_sample",
+    "proposal_sample",
     "weighted_belief",
     "effective_sample_size",
 ]
@@ -135,14 +136,6 @@ def direct_sample(
     return samples, SamplingStats.classical(queries=int(n), accepted=int(n), wall_s=time.perf_counter() - t0)
 
 
-def _query_names(ddn: DynamicDecisionNetwork) -> tuple[str, ...]:
-    """Variables a belief update must sample: next states, observations and their ancestors."""
-    keep = set(ddn.next_states) | set(ddn.observations)
-    for v in list(keep):
-        keep |= nx.ancestors(ddn.graph, v)
-    return tuple(x for x in ddn.topological_order if x in keep and x not in ddn.states and x not in ddn.actions)
-
-
 def check_stop_rule(accepted: Any, budget: Any) -> int:
     """The one check of the two stop rules: exactly one of ``accepted`` (samples to accept) and
     ``budget`` (queries to spend), a non-negative int. Returns it."""
@@ -180,7 +173,7 @@ def _evidence_query(ddn, belief, action, observation, accepted, budget, max_quer
     p_exact = evidence_probability(ddn, b, a, o) if transition_kernel(ddn, a) is not None else None
     if p_exact == 0.0 or structurally_impossible(ddn, a, wanted):
         raise impossible_evidence(ddn, a, o)
-    return a, o, _cdf(b), wanted, p_exact, _plan(ddn, a, _query_names(ddn))
+    return a, o, _cdf(b), wanted, p_exact, _plan(ddn, a, slice_variables(ddn))
 
 
 def rejection_sample(
@@ -233,7 +226,8 @@ def rejection_sample(
                 break
         size = min(size, _MAX_BATCH, max_queries - queries)
         if size <= 0:
-            stats = SamplingStats.classical(queries=queries, accepted=got, wall_s=time.perf_counter() - t0)
+            stats = SamplingStats.classical(queries=queries, accepted=got, wall_s=time.perf_counter() - t0,
+                                            evaluations=queries * draw_evaluations(ddn, a))
             samples = np.concatenate(chunks) if chunks else np.empty((0, len(qcols)), dtype=np.int64)
             raise BudgetExhausted(
                 f"rejection sampling hit max_queries={max_queries} with {got} of {accepted} samples "
@@ -252,7 +246,8 @@ def rejection_sample(
         got += hit.size
         chunks.append(out[hit][:, qcols])
     samples = np.concatenate(chunks) if chunks else np.empty((0, len(qcols)), dtype=np.int64)
-    return samples, SamplingStats.classical(queries=queries, accepted=got, wall_s=time.perf_counter() - t0)
+    return samples, SamplingStats.classical(queries=queries, accepted=got, wall_s=time.perf_counter() - t0,
+                                            evaluations=queries * draw_evaluations(ddn, a))
 
 
 def empirical_belief(ddn: DynamicDecisionNetwork, samples: np.ndarray) -> np.ndarray:
@@ -326,11 +321,105 @@ def weighted_sample(
     evidence = {plan.col[n]: int(wanted[n]) for n in ddn.observations}
     qcols = [plan.col[n] for n in ddn.next_states]
 
+    def draw(size: int) -> tuple[np.ndarray, np.ndarray]:
+        out, w = plan.draw(cdf, ddn.state_shape, size, gen, evidence)
+        return out[:, qcols], w
+
+    per_draw = draw_evaluations(ddn, a, "weighted")
+    return _weighted_loop(ddn, a, o, draw, accepted=accepted, budget=budget, max_queries=max_queries,
+                          p_exact=p_exact, what="likelihood weighting", backend="weighted", t0=t0,
+                          evaluations=lambda queries: queries * per_draw)
+
+
+def proposal_sample(
+    ddn: DynamicDecisionNetwork,
+    belief: Any,
+    action: Any,
+    observation: Any,
+    *,
+    accepted: int | None = None,
+    budget: int | None = None,
+    rng: RngLike = None,
+    max_queries: int = DEFAULT_MAX_QUERIES,
+) -> tuple[np.ndarray, np.ndarray, SamplingStats]:
+    """Weighted samples of S_{t+1} by the evidence-aware ("optimal proposal") particle update.
+
+    Each draw takes s ~ belief, weights it by P(o | s, a) = Σ_s' P(s' | s, a) P(o | s', a) and
+    draws s' ~ P(s' | s, a, o). The weight and the conditional come from eliminating the
+    unobserved next-slice variables given s and o (:func:`qbrl.exact.next_given_states`: the
+    dense kernel's rows where the network has one, else a batched contraction of the factored
+    CPTs), once per distinct s of the call. Unlike likelihood weighting, the weights do not
+    depend on s', so a next state that mixes fast (mix = 1: P(o | s, a) constant) gives exact
+    posterior samples at one draw each; a static state gives rejection's rate P(o | b, a).
+
+    Stop rules, returns and errors as :func:`weighted_sample` (``accepted=l``: draw until
+    ESS >= l; ``budget=Q``: exactly Q draws). ``stats.backend`` is ``"proposal"``; ``queries``
+    counts draws; ``evaluations`` the draws' lookups plus one elimination per distinct s
+    (:func:`qbrl.evaluations.proposal_evaluations`). It needs CPT values, not only samples.
+
+    >>> import qbrl
+    >>> tiger = qbrl.load("tiger")
+    >>> x, w, st = proposal_sample(tiger, tiger.initial_belief(), "listen", "hear-door-1", accepted=10, rng=0)
+    >>> st.backend, st.ess >= 10, st.queries >= 10, st.evaluations > 0
+    ('proposal', True, True, True)
+    """
+    t0 = time.perf_counter()
+    gen = as_generator(rng)
+    a, o, cdf, wanted, p_exact, _ = _evidence_query(ddn, belief, action, observation, accepted, budget, max_queries)
+    S = ddn.n_states
+    slot = np.full(S, -1, dtype=np.int64)  # joint s -> row of the conditional tables
+    weights: list[np.ndarray] = []
+    cums: list[np.ndarray] = []
+    flat = np.empty(0)
+    wvec = np.empty(0)
+
+    def draw(size: int) -> tuple[np.ndarray, np.ndarray]:
+        nonlocal flat, wvec
+        s = np.minimum(np.searchsorted(cdf, gen.random(size), side="right"), cdf.size - 1)
+        new = np.unique(s[slot[s] < 0])
+        if new.size:
+            rows = next_given_states(ddn, a, o, new)  # (m, S') = P(s', o | s, a)
+            w = rows.sum(axis=1)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                c = np.cumsum(rows, axis=1) / w[:, None]
+            c[~(w > 0)] = 1.0
+            c[:, -1] = 1.0
+            slot[new] = wvec.size + np.arange(new.size)
+            weights.append(w)
+            cums.append(c)
+            allc = np.concatenate(cums)
+            flat = (allc + np.arange(allc.shape[0])[:, None]).reshape(-1)
+            wvec = np.concatenate(weights)
+        r = slot[s]
+        s2 = np.searchsorted(flat, r + gen.random(size), side="right") - r * S
+        s2 = np.clip(s2, 0, S - 1)
+        x = np.stack(np.unravel_index(s2, ddn.state_shape), axis=1) if ddn.state_shape else s2[:, None]
+        return x.astype(np.int64), wvec[r]
+
+    per_draw = draw_evaluations(ddn, a, "proposal")
+    per_state = proposal_evaluations(ddn, a)
+    return _weighted_loop(ddn, a, o, draw, accepted=accepted, budget=budget, max_queries=max_queries,
+                          p_exact=p_exact, what="the proposal update", backend="proposal", t0=t0,
+                          evaluations=lambda queries: queries * per_draw + int((slot >= 0).sum()) * per_state)
+
+
+def _weighted_loop(ddn, a, o, draw, *, accepted, budget, max_queries, p_exact, what, backend, t0, evaluations):
+    """The draw loop of the weighted samplers: ``draw(size)`` gives ``(particles, weights)``; stop
+    at ESS >= ``accepted`` (queries up to the first draw that reaches it) or after ``budget``
+    draws; ``max_queries`` raises :class:`qbrl.BudgetExhausted`."""
+    width = len(ddn.next_states)
     xs: list[np.ndarray] = []
     ws: list[np.ndarray] = []
     queries = 0
     s1 = s2 = 0.0
     seen = 0
+
+    def stats() -> SamplingStats:
+        w = np.concatenate(ws) if ws else np.empty(0)
+        ess = min(effective_sample_size(w), float(w.size))
+        return SamplingStats.weighted(queries=queries, nonzero=int(w.size), ess=ess, wall_s=time.perf_counter() - t0,
+                                      evaluations=evaluations(queries), backend=backend)
+
     while True:
         if accepted is not None:
             ess = s1 * s1 / s2 if s2 > 0 else 0.0
@@ -345,32 +434,26 @@ def weighted_sample(
         size = min(size, _MAX_BATCH, max_queries - queries)
         if size <= 0:
             raise BudgetExhausted(
-                f"likelihood weighting hit max_queries={max_queries} with ESS {s1 * s1 / s2 if s2 else 0.0:.3g} "
+                f"{what} hit max_queries={max_queries} with ESS {s1 * s1 / s2 if s2 else 0.0:.3g} "
                 f"of {accepted} (observation {ddn.observation_labels[o]!r}, action {ddn.action_labels[a]!r})",
-                stats=_weighted_stats(queries, ws, t0),
-                samples=np.concatenate(xs) if xs else np.empty((0, len(qcols)), dtype=np.int64),
+                stats=stats(),
+                samples=np.concatenate(xs) if xs else np.empty((0, width), dtype=np.int64),
             )
-        out, w = plan.draw(cdf, ddn.state_shape, size, gen, evidence)
+        x, w = draw(size)
         seen += 1
         if accepted is not None:
             stop = _first_reaching(s1 + np.cumsum(w), s2 + np.cumsum(w * w), accepted)
             if stop is not None:
-                out, w, size = out[: stop + 1], w[: stop + 1], stop + 1
+                x, w, size = x[: stop + 1], w[: stop + 1], stop + 1
         queries += size
         s1 += float(w.sum())
         s2 += float(np.dot(w, w))
         keep = w > 0
-        xs.append(out[keep][:, qcols])
+        xs.append(x[keep])
         ws.append(w[keep])
-    x = np.concatenate(xs) if xs else np.empty((0, len(qcols)), dtype=np.int64)
+    x = np.concatenate(xs) if xs else np.empty((0, width), dtype=np.int64)
     w = np.concatenate(ws) if ws else np.empty(0)
-    return x, w, _weighted_stats(queries, ws, t0)
-
-
-def _weighted_stats(queries: int, ws: list[np.ndarray], t0: float) -> SamplingStats:
-    w = np.concatenate(ws) if ws else np.empty(0)
-    ess = min(effective_sample_size(w), float(w.size))
-    return SamplingStats.weighted(queries=queries, nonzero=int(w.size), ess=ess, wall_s=time.perf_counter() - t0)
+    return x, w, stats()
 
 
 def weighted_belief(ddn: DynamicDecisionNetwork, samples: np.ndarray, weights: Any) -> np.ndarray:

@@ -1,9 +1,17 @@
 """Cost records of samplers: frozen, self-validating, and mergeable with ``+``.
 
-Cost unit (the paper's "query"): one application of the state preparation B or its inverse.
-A classical ancestral sample is one query (a k = 0 attempt); a quantum shot with k Grover
-iterations costs 2k + 1 queries. Queries, shots, accepted samples and Grover iterations are
-recorded separately so no ratio is ever computed from a guess.
+Cost units (``docs/nomenclature.md``), recorded separately so no ratio is ever computed from a
+guess:
+
+- ``queries``: generative draws, or applications of the state preparation B or its inverse (the
+  paper's unit). A classical ancestral sample is one query (a k = 0 attempt); a quantum shot
+  with k Grover iterations costs 2k + 1 queries.
+- ``evaluations``: elementary operations on CPT and belief values of the classical kernels (one
+  table lookup per variable drawn or weighted; the multiply-adds of an elimination);
+- ``cx``: two-qubit gates executed by the quantum sampler, Σ over shots of the CX count of the
+  transpiled B·G^k.
+
+Shots, accepted samples, Grover iterations and effective samples are recorded beside them.
 """
 
 from __future__ import annotations
@@ -34,9 +42,16 @@ class SamplingStats:
         part of ``wall_s``; 0 where nothing was simulated or the backend does not say.
     backend: which engine produced the samples ("classical", "aer", "ideal", "weighted", ...);
         merged records join distinct names with "+".
-    ess: effective samples of likelihood weighting, Σ over the merged records of each update's
-        (Σw)²/Σw²; 0 for the rejection samplers, whose effective samples are their accepted
-        ones (see :attr:`effective_samples`).
+    ess: effective samples of the weighted samplers (likelihood weighting, the evidence-aware
+        proposal), Σ over the merged records of each update's (Σw)²/Σw²; 0 for the rejection
+        samplers, whose effective samples are their accepted ones.
+    effective: effective samples, Σ over merged records of each record's own: its ESS for a
+        weighted sampler, its accepted samples otherwise (``None`` at construction: the accepted
+        samples; the weighted constructors pass the ESS). Merging sums it, so a classical record
+        plus a weighted one counts both (see :attr:`effective_samples`).
+    evaluations: elementary operations on CPT and belief values (classical kernels; see the
+        module docstring); 0 where none were counted.
+    cx: two-qubit gates executed (quantum: Σ over shots of the CX of the transpiled B·G^k).
     """
 
     queries: int = 0
@@ -50,10 +65,13 @@ class SamplingStats:
     backend: str = ""
     simulation_s: float = 0.0
     ess: float = 0.0
+    effective: float | None = None
+    evaluations: int = 0
+    cx: int = 0
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            if f.name in ("k_histogram", "backend", "wall_s", "simulation_s", "ess"):
+            if f.name in ("k_histogram", "backend", "wall_s", "simulation_s", "ess", "effective"):
                 continue
             v = getattr(self, f.name)
             if int(v) != v or v < 0:
@@ -64,6 +82,10 @@ class SamplingStats:
         if not (self.ess >= 0 and self.ess <= self.accepted * (1 + 1e-9)):
             raise ValueError(f"SamplingStats.ess must lie in [0, accepted={self.accepted}], got {self.ess!r}")
         object.__setattr__(self, "ess", float(self.ess))
+        eff = float(self.accepted) if self.effective is None else float(self.effective)
+        if not (eff >= 0 and eff <= self.accepted * (1 + 1e-9)):
+            raise ValueError(f"SamplingStats.effective must lie in [0, accepted={self.accepted}], got {eff!r}")
+        object.__setattr__(self, "effective", eff)
         hist = self.k_histogram
         if isinstance(hist, Mapping):
             hist = tuple(sorted((int(k), int(c)) for k, c in hist.items() if c))
@@ -82,7 +104,7 @@ class SamplingStats:
                 )
 
     @classmethod
-    def classical(cls, *, queries: int, accepted: int, wall_s: float = 0.0) -> SamplingStats:
+    def classical(cls, *, queries: int, accepted: int, wall_s: float = 0.0, evaluations: int = 0) -> SamplingStats:
         """Stats of classical ancestral sampling: every sample is a k = 0 attempt."""
         return cls(
             queries=queries,
@@ -91,6 +113,7 @@ class SamplingStats:
             wall_s=wall_s,
             k_histogram=((0, queries),) if queries else (),
             backend="classical",
+            evaluations=evaluations,
         )
 
     @property
@@ -99,18 +122,38 @@ class SamplingStats:
         return dict(self.k_histogram)
 
     @classmethod
-    def weighted(cls, *, queries: int, nonzero: int, ess: float, wall_s: float = 0.0) -> SamplingStats:
-        """Stats of likelihood weighting: ``queries`` weighted draws (k = 0 attempts), ``nonzero``
-        of them with a positive weight (``accepted``), effective sample size ``ess``."""
+    def weighted(cls, *, queries: int, nonzero: int, ess: float, wall_s: float = 0.0, evaluations: int = 0,
+                 backend: str = "weighted") -> SamplingStats:
+        """Stats of a weighted sampler (likelihood weighting, or ``backend="proposal"``): ``queries``
+        weighted draws (k = 0 attempts), ``nonzero`` of them with a positive weight
+        (``accepted``), effective sample size ``ess``."""
         return cls(
             queries=queries, accepted=nonzero, shots=queries, wall_s=wall_s,
-            k_histogram=((0, queries),) if queries else (), backend="weighted", ess=ess,
+            k_histogram=((0, queries),) if queries else (), backend=backend, ess=ess, effective=ess,
+            evaluations=evaluations,
         )
+
+    @classmethod
+    def exact(cls, *, evaluations: int, wall_s: float = 0.0) -> SamplingStats:
+        """Stats of exact filtering: no query, no sample, ``evaluations`` multiply-adds."""
+        return cls(wall_s=wall_s, evaluations=evaluations)
 
     @property
     def effective_samples(self) -> float:
-        """Effective samples: the ESS for likelihood weighting, the accepted samples otherwise."""
-        return self.ess if "weighted" in self.backend.split("+") else float(self.accepted)
+        """Effective samples: Σ of each merged record's ESS (weighted samplers) or accepted samples."""
+        return float(self.effective)
+
+    @property
+    def evaluations_per_effective(self) -> float:
+        """Evaluations per effective sample (inf if there is none)."""
+        e = self.effective_samples
+        return self.evaluations / e if e > 0 else float("inf")
+
+    @property
+    def cx_per_effective(self) -> float:
+        """Executed two-qubit gates per effective sample (inf if there is none)."""
+        e = self.effective_samples
+        return self.cx / e if e > 0 else float("inf")
 
     @property
     def queries_per_effective(self) -> float:
@@ -142,6 +185,8 @@ class SamplingStats:
             sampler_jobs=sum(p.sampler_jobs for p in parts), circuits=sum(p.circuits for p in parts),
             wall_s=sum(p.wall_s for p in parts), k_histogram=tuple(sorted(hist.items())), backend="+".join(names),
             simulation_s=sum(p.simulation_s for p in parts), ess=sum(p.ess for p in parts),
+            effective=sum(p.effective for p in parts), evaluations=sum(p.evaluations for p in parts),
+            cx=sum(p.cx for p in parts),
         )
 
     def __add__(self, other: SamplingStats) -> SamplingStats:
@@ -168,6 +213,9 @@ class SamplingStats:
             "backend": self.backend,
             "simulation_s": self.simulation_s,
             "ess": self.ess,
+            "effective": self.effective,
+            "evaluations": self.evaluations,
+            "cx": self.cx,
         }
 
 

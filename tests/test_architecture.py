@@ -10,7 +10,7 @@ ROOT = Path(__file__).resolve().parents[1] / "qbrl"
 LAYER = {
     "errors": 0, "rng": 0, "derived": 0, "stats": 0, "variables": 0, "model": 0, "guards": 0, "io": 0,
     "problems": 1,
-    "exact": 2, "sampling": 3,
+    "exact": 2, "evaluations": 2, "sampling": 3,
     "compile": 4,
     "quantum": 5,
     "planning": 6,

@@ -15,12 +15,15 @@ import pytest
 from golden_plans import CASES, DATA, record
 
 STRUCTURE = ("sampler_jobs", "circuits", "simulation_s")  # job grouping; a timing
+LATER = ("effective", "evaluations", "cx")
 GOLDEN = json.loads(DATA.read_text())
 
 
 def _strip(d):
-    if isinstance(d, dict):  # "ess" came later: 0 for every sampler the golden file pins
-        return {k: _strip(v) for k, v in d.items() if k not in STRUCTURE and not (k == "ess" and v == 0)}
+    if isinstance(d, dict):  # "ess" came later: 0 for every sampler the golden file pins; so did the
+        # cost units "evaluations" and "cx" and the explicit "effective" (the samples are what is pinned)
+        return {k: _strip(v) for k, v in d.items() if k not in STRUCTURE and k not in LATER
+                and not (k == "ess" and v == 0)}
     return d
 
 
