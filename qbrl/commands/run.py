@@ -23,7 +23,7 @@ __all__ = ["HELP", "add_arguments", "run", "add_common_arguments", "agent_option
            "report", "write_csv", "check_out", "AGENT_KINDS", "BACKENDS", "SCHEDULES"]
 
 # the choices of the flags (tests check them against qbrl.experiments and qbrl.quantum)
-AGENT_KINDS = ("exact", "classical", "weighted", "quantum", "emulated")
+AGENT_KINDS = ("exact", "filter", "classical", "weighted", "proposal", "quantum", "emulated")
 BACKENDS = ("aer", "aer-mps", "ideal", "statevector")
 SCHEDULES = ("exponential", "warm", "optimal", "oracle", "noise-aware")
 RESULTS_DOC = "docs/results.md"

@@ -3,11 +3,16 @@
 Agents, by kind:
 
 - ``exact``: every estimator exact — the quality ceiling; spends no queries.
+- ``filter``: n and m direct samples for E[r | b, a] and P(o | b, a) as the sampling agents,
+  exact belief updates (the exact filter), whose cost is recorded in evaluations (no queries).
 - ``classical``: n direct samples for E[r | b, a], m for P(o | b, a), classical rejection
   sampling for belief updates (l accepted samples, or a query budget).
 - ``weighted``: as classical, but belief updates by likelihood weighting (weighted particles
   until their effective sample size reaches l, or a query budget): the best classical sampler
   where observations are noisy.
+- ``proposal``: as classical, but belief updates by the evidence-aware particle update (s ~ b
+  weighted by P(o | s, a), s' ~ P(s' | s, a, o); ESS >= l, or a query budget): the strongest
+  classical sampler here, given CPT values.
 - ``quantum``: as classical, but belief updates by quantum rejection sampling on a backend
   (``aer`` by default, ``ideal`` on request) with a schedule.
 - ``emulated``: the paper's own protocol — the *classical* agent given round(l · c_l / q_l)
@@ -40,7 +45,7 @@ from ..sampling import DEFAULT_MAX_QUERIES
 
 __all__ = ["AGENT_KINDS", "PROTOCOLS", "Agent", "make_agent", "protocol_agents"]
 
-AGENT_KINDS = ("exact", "classical", "weighted", "quantum", "emulated")
+AGENT_KINDS = ("exact", "filter", "classical", "weighted", "proposal", "quantum", "emulated")
 PROTOCOLS = ("samples", "budget", "emulated")
 
 
@@ -145,7 +150,9 @@ def make_agent(
         planner = LookaheadPlanner(ddn, horizon, belief="classical", **common)
         pilot = LookaheadPlanner(ddn, horizon, discount=discount, **tree)
         return Agent(name or "emulated", kind, planner, base_samples=int(samples), pilot=pilot)
-    belief = kind
+    if kind == "filter" and budget is not None:
+        raise ValueError("the filter agent updates beliefs exactly; it takes no query budget")
+    belief = "exact" if kind == "filter" else kind
     extra = ({"backend": backend, "schedule": schedule, "threads": threads, "memory_limit": memory_limit}
              if kind == "quantum" else {})
     planner = LookaheadPlanner(ddn, horizon, belief=belief, budget=budget, **common, **extra)
@@ -179,7 +186,7 @@ def protocol_agents(
             k = "emulated"
         if protocol == "budget" and k == "emulated":
             raise ValueError("the emulated agent belongs to the samples/emulated protocols, not budget")
-        b = (budget if budget is not None else "auto") if protocol == "budget" and k != "exact" else None
+        b = (budget if budget is not None else "auto") if protocol == "budget" and k not in ("exact", "filter") else None
         agents.append(make_agent(k, ddn, budget=b, **kwargs))
     names = [a.name for a in agents]
     if len(set(names)) != len(names):

@@ -118,6 +118,7 @@ STEP_COLUMNS = (
     "shots", "grover_iterations", "sampler_jobs", "update_queries", "update_accepted",
     "belief_samples", "c_l", "q_l", "c_l_exact", "q_l_exact", "emulation_ratio", "gates_cx",
     "gates_ops", "belief_reset", "plan_wall_s", "belief_effective", "update_effective",
+    "belief_evaluations", "update_evaluations", "belief_cx", "update_cx",
 )
 
 
@@ -148,5 +149,7 @@ def step_rows(ddn: DynamicDecisionNetwork, episode: Episode) -> list[dict]:
             "gates_ops": _gate(s.plan.gates, "size"), "belief_reset": s.belief_reset,
             "plan_wall_s": s.plan.wall_s, "belief_effective": b.effective_samples,
             "update_effective": s.update.effective_samples,
+            "belief_evaluations": b.evaluations, "update_evaluations": s.update.evaluations,
+            "belief_cx": b.cx, "update_cx": s.update.cx,
         })
     return rows

@@ -12,18 +12,21 @@ Re-exported by :mod:`qbrl.planning.estimators`.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from ..evaluations import draw_evaluations, exact_update_evaluations, proposal_evaluations
 from ..exact import belief_update, impossible_evidence
 from ..model import DynamicDecisionNetwork
+from ..sampling import proposal_sample
 from ..stats import SamplingStats
-from .kernels import rejection_dense, rejection_generic, weighted_dense, weighted_generic
+from .kernels import proposal_dense, rejection_dense, rejection_generic, weighted_dense, weighted_generic
 from .tables import DenseTables, RowSampler
 
 __all__ = ["BeliefBatch", "BeliefEstimator", "ExactBelief", "ClassicalRejection", "WeightedParticles",
+           "ProposalParticles",
            "QuantumRejection",
            "make_belief_estimator", "belief_updates"]
 
@@ -49,24 +52,26 @@ class BeliefBatch:
     wall_s: float = 0.0
     method: str = "exact"
     ess: np.ndarray | None = None
+    evaluations: np.ndarray | None = None
 
     @property
     def effective(self) -> np.ndarray:
-        """Effective samples per update: ``ess`` for weighting, ``accepted`` otherwise."""
+        """Effective samples per update: ``ess`` for the weighted samplers, ``accepted`` otherwise."""
         return self.accepted.astype(float) if self.ess is None else self.ess
 
     @property
     def stats(self) -> SamplingStats:
+        ev = 0 if self.evaluations is None else int(np.sum(self.evaluations))
         if self.method == "exact":
-            return SamplingStats()
+            return SamplingStats.exact(evaluations=ev, wall_s=self.wall_s)
         if self.parts:
             return SamplingStats.total(self.parts)
         if self.ess is not None:
             return SamplingStats.weighted(queries=int(self.queries.sum()), nonzero=int(self.accepted.sum()),
                                           ess=min(float(self.ess.sum()), float(self.accepted.sum())),
-                                          wall_s=self.wall_s)
+                                          wall_s=self.wall_s, evaluations=ev, backend=self.method)
         return SamplingStats.classical(queries=int(self.queries.sum()), accepted=int(self.accepted.sum()),
-                                       wall_s=self.wall_s)
+                                       wall_s=self.wall_s, evaluations=ev)
 
 
 # ---------------------------------------------------------------------------------- belief updates
@@ -97,7 +102,7 @@ def _empty(ddn: DynamicDecisionNetwork, method: str) -> BeliefBatch:
     return BeliefBatch(np.empty((0, ddn.n_states)), zeros, zeros, (), None, 0.0, method)
 
 
-def _batch(beliefs, node, counts, spent, parts, gates, t0, method) -> BeliefBatch:
+def _batch(beliefs, node, counts, spent, parts, gates, t0, method, evaluations=None) -> BeliefBatch:
     """Empirical beliefs from accepted counts; a row with nothing accepted keeps its parent."""
     got = counts.sum(axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -106,7 +111,25 @@ def _batch(beliefs, node, counts, spent, parts, gates, t0, method) -> BeliefBatc
     if np.any(empty):
         post[empty] = beliefs[node[empty]]
     return BeliefBatch(post, spent.astype(np.int64), got.astype(np.int64), parts, gates,
-                       time.perf_counter() - t0, method)
+                       time.perf_counter() - t0, method, evaluations=evaluations)
+
+
+def _weighted_batch(beliefs, node, mass, spent, nonzero, ess, t0, method, evaluations, parts=()) -> BeliefBatch:
+    """Self-normalised weighted beliefs; a row whose weights sum to 0 keeps its parent."""
+    total = mass.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        post = mass / total[:, None]
+    empty = ~(total > 0)
+    if np.any(empty):
+        post[empty] = beliefs[node[empty]]
+    return BeliefBatch(post, spent.astype(np.int64), nonzero.astype(np.int64), parts, None,
+                       time.perf_counter() - t0, method, ess=ess, evaluations=evaluations)
+
+
+def _per_action(ddn, action, count) -> np.ndarray:
+    """``count(ddn, a)`` for each query's action."""
+    table = np.array([count(ddn, a) for a in range(ddn.n_actions)], dtype=np.int64)
+    return table[np.asarray(action, dtype=np.int64)]
 
 
 @dataclass(frozen=True)
@@ -147,7 +170,8 @@ class ClassicalRejection:
             counts, spent, parts = rejection_generic(
                 ddn, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
                 gen=gen, max_queries=max_queries)
-        return _batch(beliefs, node, counts, spent, parts, None, t0, self.name)
+        evals = spent * _per_action(ddn, action, draw_evaluations)
+        return _batch(beliefs, node, counts, spent, parts, None, t0, self.name, evals)
 
     def describe(self) -> dict:
         return {"belief": self.name}
@@ -174,21 +198,55 @@ class WeightedParticles:
             return _empty(ddn, self.name)
         t0 = time.perf_counter()
         if tables is not None:
-            mass, spent, nonzero, ess = weighted_dense(
+            mass, spent, nonzero, ess, _ = weighted_dense(
                 tables, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
                 gen=gen, max_queries=max_queries, ddn=ddn, states=states)
+            parts = ()
         else:
-            mass, spent, nonzero, ess = weighted_generic(
+            mass, spent, nonzero, ess, parts = weighted_generic(
                 ddn, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
                 gen=gen, max_queries=max_queries)
-        total = mass.sum(axis=1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            post = mass / total[:, None]
-        empty = ~(total > 0)
-        if np.any(empty):
-            post[empty] = beliefs[node[empty]]
-        return BeliefBatch(post, spent.astype(np.int64), nonzero.astype(np.int64), (), None,
-                           time.perf_counter() - t0, self.name, ess=ess)
+        evals = spent * _per_action(ddn, action, lambda d, a: draw_evaluations(d, a, "weighted"))
+        return _weighted_batch(beliefs, node, mass, spent, nonzero, ess, t0, self.name, evals, parts)
+
+    def describe(self) -> dict:
+        return {"belief": self.name}
+
+
+@dataclass(frozen=True)
+class ProposalParticles:
+    """The evidence-aware ("optimal proposal") particle update: s ~ b, weight P(o | s, a),
+    s' ~ P(s' | s, a, o) (:func:`qbrl.sampling.proposal_sample`).
+
+    Every draw is one query; ``accepted=l`` means ESS >= l, as for :class:`WeightedParticles`,
+    and the posterior is the self-normalised weighted histogram of s'. Its evaluations are the
+    draws' lookups plus one elimination per distinct s drawn
+    (:func:`qbrl.evaluations.proposal_evaluations`). It needs CPT values, not only samples.
+    Vectorised over the batch on dense networks (the dense ``O`` and ``K``), else
+    :func:`qbrl.sampling.proposal_sample` per query.
+    """
+
+    name = "proposal"
+    sampled = True
+
+    def updates(self, ddn, tables, beliefs, node, action, observation, *, accepted=None, budgets=None,
+                p_estimates=None, gen=None, max_queries=10**7, states=None) -> BeliefBatch:
+        if node.size == 0:
+            return _empty(ddn, self.name)
+        t0 = time.perf_counter()
+        if tables is not None:
+            mass, spent, nonzero, ess, distinct = proposal_dense(
+                tables, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
+                gen=gen, max_queries=max_queries, ddn=ddn, states=states)
+            evals = (spent * _per_action(ddn, action, lambda d, a: draw_evaluations(d, a, "proposal"))
+                     + distinct * _per_action(ddn, action, proposal_evaluations))
+            parts = ()
+        else:
+            mass, spent, nonzero, ess, parts = weighted_generic(
+                ddn, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
+                gen=gen, max_queries=max_queries, sampler=proposal_sample)
+            evals = np.array([p.evaluations for p in parts], dtype=np.int64)
+        return _weighted_batch(beliefs, node, mass, spent, nonzero, ess, t0, self.name, evals, parts)
 
     def describe(self) -> dict:
         return {"belief": self.name}
@@ -222,6 +280,7 @@ class QuantumRejection:
         if node.size == 0:
             return _empty(ddn, self.name)
         from ..quantum import BeliefQuery, sample_many
+        from ..quantum.engine import executed_cx
 
         t0 = time.perf_counter()
         q, S = node.size, ddn.n_states
@@ -243,7 +302,9 @@ class QuantumRejection:
             h = hist.setdefault((int(action[i]), int(observation[i])), {})
             for k, c in st.k_histogram:
                 h[k] = h.get(k, 0) + c
-        parts = tuple(r.stats for r in results)
+        cache = getattr(self.executor, "cache", None)
+        parts = tuple(replace(r.stats, cx=executed_cx(queries[i], r.stats.k_histogram, cache=cache))
+                      for i, r in enumerate(results))
         return _batch(beliefs, node, counts, spent, parts, self._gates(ddn, hist), t0, self.name)
 
     def _gates(self, ddn, hist) -> Any:
@@ -276,9 +337,11 @@ def make_belief_estimator(belief: Any = "exact", *, backend: Any = "aer", schedu
         return ClassicalRejection()
     if belief == "weighted":
         return WeightedParticles()
+    if belief == "proposal":
+        return ProposalParticles()
     if belief == "quantum":
         return QuantumRejection.from_names(backend, schedule, threads=threads, memory_limit=memory_limit)
-    raise ValueError(f"unknown belief estimator {belief!r}: use 'exact', 'classical', 'weighted', 'quantum' "
+    raise ValueError(f"unknown belief estimator {belief!r}: use 'exact', 'classical', 'weighted', 'proposal', 'quantum' "
                      "or a BeliefEstimator")
 
 
@@ -321,4 +384,5 @@ def _exact_updates(ddn, tables, beliefs, node, action, observation) -> BeliefBat
             for i, a, o in zip(node, action, observation)
         ])
     zeros = np.zeros(q, dtype=np.int64)
-    return BeliefBatch(post, zeros, zeros, (), None, 0.0, "exact")
+    return BeliefBatch(post, zeros, zeros, (), None, 0.0, "exact",
+                       evaluations=_per_action(ddn, action, exact_update_evaluations))

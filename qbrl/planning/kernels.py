@@ -3,7 +3,8 @@
 Each kernel answers a batch of belief-update queries ``(node[i], action[i], observation[i])``
 and returns plain arrays, never records: classical rejection sampling (``rejection_dense`` over
 the dense tables, ``rejection_generic`` per query through :mod:`qbrl.sampling`) and likelihood
-weighting (``weighted_dense``, ``weighted_generic``). Stop rules: ``accepted`` acceptances (or an
+weighting (``weighted_dense``, ``weighted_generic``) and the evidence-aware proposal
+(``proposal_dense``, or ``weighted_generic`` with ``sampler=proposal_sample``). Stop rules: ``accepted`` acceptances (or an
 effective sample size of ``accepted`` for weighting), or exactly ``budgets[i]`` queries.
 """
 
@@ -13,11 +14,11 @@ import numpy as np
 
 from ..errors import BudgetExhausted
 from ..exact import impossible_evidence
-from ..sampling import rejection_sample, weighted_sample
+from ..sampling import proposal_sample, rejection_sample, weighted_sample
 from ..stats import SamplingStats
 from .tables import RowSampler
 
-__all__ = ["rejection_dense", "rejection_generic", "weighted_dense", "weighted_generic"]
+__all__ = ["rejection_dense", "rejection_generic", "weighted_dense", "weighted_generic", "proposal_dense"]
 
 _MAX_BATCH = 1 << 20
 
@@ -100,12 +101,41 @@ def rejection_generic(ddn, beliefs, node, action, observation, *, accepted, budg
 
 
 def weighted_dense(tables, beliefs, node, action, observation, *, accepted, budgets, gen, max_queries, ddn,
-                    states=None):
-    """Vectorised likelihood weighting of many queries.
+                   states=None):
+    """Vectorised likelihood weighting of many queries: s ~ b, s' ~ T(s, a), weight P(o | s, s', a).
 
-    Returns ``(mass (q, S), spent (q,), nonzero (q,), ess (q,))``: the weight on each s', the
-    draws, the draws with positive weight and the effective sample size (Σw)²/Σw² per query.
+    Returns ``(mass (q, S), spent (q,), nonzero (q,), ess (q,), distinct (q,))``: the weight on
+    each s', the draws, the draws with positive weight, the effective sample size (Σw)²/Σw² and
+    the distinct slice-t states drawn, per query.
     """
+    S = tables.n_states
+
+    def draw(qid, a, s, u):
+        s2 = tables.transition_sampler.draw(a * S + s, u)
+        return s2, tables.Z[a, s, s2, observation[qid]]
+
+    return _weighted_kernel(tables, beliefs, node, action, observation, draw, accepted=accepted, budgets=budgets,
+                            gen=gen, max_queries=max_queries, ddn=ddn, states=states, what="likelihood weighting")
+
+
+def proposal_dense(tables, beliefs, node, action, observation, *, accepted, budgets, gen, max_queries, ddn,
+                   states=None):
+    """Vectorised evidence-aware proposal of many queries: s ~ b, weight P(o | s, a) (the dense
+    ``O``), s' ~ P(s' | s, a, o) (rows of ``K`` normalised). Returns as :func:`weighted_dense`."""
+    S, n_obs = tables.n_states, tables.n_observations
+    rows = tables.proposal_sampler
+
+    def draw(qid, a, s, u):
+        o = observation[qid]
+        return rows.draw((a * S + s) * n_obs + o, u), tables.O[a, s, o]
+
+    return _weighted_kernel(tables, beliefs, node, action, observation, draw, accepted=accepted, budgets=budgets,
+                            gen=gen, max_queries=max_queries, ddn=ddn, states=states, what="the proposal update")
+
+
+def _weighted_kernel(tables, beliefs, node, action, observation, draw, *, accepted, budgets, gen, max_queries,
+                     ddn, states, what):
+    """The batched draw loop of the weighted kernels; ``draw(qid, a, s, u)`` gives ``(s', w)``."""
     q, S = node.size, tables.n_states
     p = np.einsum("qs,qs->q", beliefs[node], tables.O[action, :, observation])
     bad = np.flatnonzero(~(p > 0))
@@ -119,6 +149,7 @@ def weighted_dense(tables, beliefs, node, action, observation, *, accepted, budg
     spent = np.zeros(q, dtype=np.int64)
     nonzero = np.zeros(q, dtype=np.int64)
     mass = np.zeros(q * S)
+    drawn = np.zeros(q * S, dtype=bool)  # which slice-t states each query drew
     pending = np.flatnonzero(target > 0)
     while pending.size:
         room = max_queries - spent[pending]
@@ -133,7 +164,7 @@ def weighted_dense(tables, beliefs, node, action, observation, *, accepted, budg
         if np.any(size <= 0):
             i = int(pending[np.argmax(size <= 0)])
             raise BudgetExhausted(
-                f"likelihood weighting hit max_queries={max_queries} with ESS "
+                f"{what} hit max_queries={max_queries} with ESS "
                 f"{(s1[i] ** 2 / s2[i] if s2[i] else 0.0):.3g} "
                 f"of {int(target[i])} (observation {ddn.observation_labels[int(observation[i])]!r}, "
                 f"action {ddn.action_labels[int(action[i])]!r})",
@@ -145,8 +176,7 @@ def weighted_dense(tables, beliefs, node, action, observation, *, accepted, budg
         u = gen.random((2, seg.size))
         s = states.draw(node[qid], u[0])
         a = action[qid]
-        s2_ = tables.transition_sampler.draw(a * S + s, u[1])
-        w = tables.Z[a, s, s2_, observation[qid]]
+        s2_, w = draw(qid, a, s, u[1])
         add = size.copy()
         keep = np.ones(seg.size, dtype=bool)
         starts = np.concatenate(([0], np.cumsum(size)[:-1]))
@@ -168,6 +198,7 @@ def weighted_dense(tables, beliefs, node, action, observation, *, accepted, budg
         s1 += np.bincount(qid, weights=wk, minlength=q)
         s2 += np.bincount(qid, weights=wk * wk, minlength=q)
         nonzero += np.bincount(qid[keep & (w > 0)], minlength=q)
+        drawn[(qid * S + s)[keep]] = True
         spent[pending] += add
         if by_ess:
             ess = np.where(s2[pending] > 0, s1[pending] ** 2 / np.where(s2[pending] > 0, s2[pending], 1.0), 0.0)
@@ -176,21 +207,25 @@ def weighted_dense(tables, beliefs, node, action, observation, *, accepted, budg
             left = spent[pending] < target[pending]
         pending = pending[left]
     ess = np.where(s2 > 0, s1 ** 2 / np.where(s2 > 0, s2, 1.0), 0.0)
-    return mass.reshape(q, S), spent, nonzero, np.minimum(ess, nonzero)
+    return mass.reshape(q, S), spent, nonzero, np.minimum(ess, nonzero), drawn.reshape(q, S).sum(axis=1)
 
 
-def weighted_generic(ddn, beliefs, node, action, observation, *, accepted, budgets, gen, max_queries):
+def weighted_generic(ddn, beliefs, node, action, observation, *, accepted, budgets, gen, max_queries,
+                     sampler=weighted_sample):
+    """Per-query weighted sampling through :mod:`qbrl.sampling` (``sampler``: ``weighted_sample``
+    or ``proposal_sample``); returns ``(mass, spent, nonzero, ess, parts)``."""
     q, S = node.size, ddn.n_states
     mass = np.zeros((q, S))
     spent = np.zeros(q, dtype=np.int64)
     nonzero = np.zeros(q, dtype=np.int64)
     ess = np.zeros(q)
+    parts = []
     for i in range(q):
         b = beliefs[node[i]].reshape(ddn.state_shape)
         kw = {"accepted": accepted} if accepted is not None else {"budget": int(budgets[i])}
-        x, w, st = weighted_sample(ddn, b, int(action[i]), int(observation[i]), rng=gen,
-                                   max_queries=max_queries, **kw)
+        x, w, st = sampler(ddn, b, int(action[i]), int(observation[i]), rng=gen, max_queries=max_queries, **kw)
         if x.shape[0]:
             mass[i] = np.bincount(np.ravel_multi_index(tuple(x.T), ddn.state_shape), weights=w, minlength=S)
         spent[i], nonzero[i], ess[i] = st.queries, st.accepted, st.ess
-    return mass, spent, nonzero, ess
+        parts.append(st)
+    return mass, spent, nonzero, ess, tuple(parts)

@@ -45,7 +45,7 @@ __all__ = ["LookaheadPlanner", "BeliefUpdate", "REWARD_METHODS", "OBSERVATION_ME
 
 REWARD_METHODS = ("exact", "direct")
 OBSERVATION_METHODS = ("exact", "direct")
-BELIEF_METHODS = ("exact", "classical", "weighted", "quantum")
+BELIEF_METHODS = ("exact", "classical", "weighted", "proposal", "quantum")
 TIE_TOL = 1e-9
 QUANTUM_BACKENDS = ("aer", "aer-mps", "ideal", "statevector")
 
@@ -87,7 +87,8 @@ class LookaheadPlanner:
     belief: "exact", "classical" (rejection sampling), "weighted" (likelihood weighting: l is
         the effective sample size to reach, and the update is the self-normalised weighted
         histogram of its particles, which the tree's deeper nodes and the agent use as their
-        belief) or "quantum" (quantum rejection sampling on ``backend`` with ``schedule``), or a
+        belief), "proposal" (the evidence-aware particle update: s ~ b weighted by P(o | s, a),
+        s' ~ P(s' | s, a, o); l is again the ESS) or "quantum" (quantum rejection sampling on ``backend`` with ``schedule``), or a
         :class:`~qbrl.planning.estimators.BeliefEstimator` object (e.g.
         ``QuantumRejection(executor, schedule)``); names are resolved once, here. A rejection-
         sampled update is the empirical belief of its samples.
@@ -212,7 +213,7 @@ class LookaheadPlanner:
         logs: list[UpdateLog] = []
         root_obs = None
         for d in range(self.horizon):
-            states = RowSampler(beliefs) if tables is not None and (n or m or self.belief in ("classical", "weighted")) else None
+            states = RowSampler(beliefs) if tables is not None and (n or m or self.belief in ("classical", "weighted", "proposal")) else None
             r_hat, q, w = rewards(ddn, tables, beliefs, n=n, gen=gen, states=states)
             spent["reward"][0] += q
             spent["reward"][1] += w
@@ -252,7 +253,7 @@ class LookaheadPlanner:
         stats = {kind: (SamplingStats.classical(queries=spent[kind][0], accepted=spent[kind][0],
                                                 wall_s=spent[kind][1]) if spent[kind][0] else SamplingStats())
                  for kind in ("reward", "observation")}
-        stats["belief"] = SamplingStats.total([b.stats for b in batches if b.method != "exact"])
+        stats["belief"] = SamplingStats.total([b.stats for b in batches])
         gates = empty_resources()
         for b in batches:
             gates = add_resources(gates, b.gates)

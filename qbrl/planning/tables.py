@@ -88,6 +88,19 @@ class DenseTables:
         self.transition_sampler = RowSampler(self.T.reshape(A * S, S))
         self.observation_sampler = RowSampler(self.O.reshape(A * S, n_obs))
         self.reward_sampler = RowSampler(self.R.reshape(A * S, J))
+        self._proposal: RowSampler | None = None
+
+    @property
+    def proposal_sampler(self) -> RowSampler:
+        """Sampler of P(s' | s, a, o) = K[a, s, s', o] / O[a, s, o] over rows (a, s, o) (the
+        evidence-aware proposal's draw; a row with O = 0 is uniform and never weighted), built on
+        first use."""
+        if self._proposal is None:
+            A, S, n_obs = self.n_actions, self.n_states, self.n_observations
+            k = np.moveaxis(self.K, 3, 2).reshape(A * S * n_obs, S)  # rows (a, s, o), columns s'
+            z = k.sum(axis=1, keepdims=True)
+            self._proposal = RowSampler(np.where(z > 0, k / np.where(z > 0, z, 1.0), 1.0 / S))
+        return self._proposal
 
 
 def dense_tables(ddn: DynamicDecisionNetwork) -> DenseTables | None:
