@@ -30,13 +30,26 @@ def quick(tmp_path_factory):
 
 def test_json_contract(quick):
     doc = json.loads((quick / "advantage.json").read_text())
-    assert set(doc) >= {"rows", "law"} and set(doc["law"]) >= {"slope", "slope_sem"}
+    assert set(doc) >= {"rows", "law", "verdict", "statistics", "reward_tests"}
+    assert set(doc["law"]) >= {"slope", "slope_sem"}
+    assert doc["reward_tests"]["method"] == "holm"
     rows = doc["rows"]
     assert [(r["problem"], r["backend"]) for r in rows] == [("tiger", "ideal"), (SMALL, "ideal"), (SMALL, "aer")]
     for r in rows:
         assert ROW_KEYS <= set(r)
         assert set(r["cost_ratio"]) == {"exponential", "warm", "optimal", "ceiling"}
-        assert set(r["reward"]) == {"classical", "weighted", "quantum"}
+        assert set(r["reward"]) == {"classical", "weighted", "proposal", "quantum"}
+        assert set(r["cost"]) == {"rejection", "weighting", "proposal", "exact", "quantum"}
+        assert r["cost"]["exact"]["queries"] is None and r["cost"]["quantum"]["evaluations"] is None
+        assert r["cost"]["quantum"]["cx"] > r["cost"]["quantum"]["queries"] > 0  # every query has CX
+        assert r["best_classical"]["estimator"] in ("rejection", "weighting", "proposal")
+        best = min(r["cost"][e]["queries"] for e in ("rejection", "weighting", "proposal"))
+        assert r["best_classical"]["queries"] == best
+        for unit in ("queries", "operations"):
+            assert r["verdict"][unit] in ("quantum wins", "quantum loses", "tie")
+        for d in r["reward_difference"].values():
+            if d["p_value"] is not None:  # None: every paired difference the same (no test)
+                assert 0 < d["p_value"] <= 1 and d["p_adjusted"] >= d["p_value"]
         for v in r["reward"].values():
             assert set(v) == {"mean", "sem"}
     tiger, small, aer = rows
@@ -45,6 +58,8 @@ def test_json_contract(quick):
     assert (aer["runs"], aer["steps"], small["runs"], small["steps"]) == (2, 2, 3, 2)
     assert aer["cost_ratio"]["warm"] is None and aer["cost_ratio"]["exponential"] > 0
     assert set(aer["ideal_same_runs"]) == {"exponential", "weighted"} and "ideal_same_runs" not in small
+    assert aer["executed"]["quantum_samples"]["circuits"] > 0 and aer["executed"]["quantum_samples"]["shots"] > 0
+    assert aer["executed"]["quantum_samples"]["simulation_s"] > 0  # Aer reported simulating them
     assert small["omega_eff"] == pytest.approx(small["c_l_over_q_l"] ** 2)
     assert small["c_l_over_q_l"] == pytest.approx(2.0, rel=1e-9)  # 4 equiprobable observations: √4
     for name in ("advantage.md", "advantage.csv", "advantage_ratio_vs_omega.png", "advantage_reward.png"):
@@ -80,6 +95,14 @@ def test_ratios_recomputed_from_csv(quick):
         we = _per_run(rows, lab("samples", "weighted"))
         w = [_qpe(we[r], steps) / _qpe(qu[r], steps) for r in qu]
         assert row["weighted_ratio"] == pytest.approx(np.mean(w), rel=1e-12)
+        pr = _per_run(rows, lab("samples", "proposal"))
+        p = [_qpe(pr[r], steps) / _qpe(qu[r], steps) for r in qu]
+        assert row["proposal_ratio"] == pytest.approx(np.mean(p), rel=1e-12)
+        best = row["best_classical"]["estimator"]
+        tag = {"rejection": "classical", "weighting": "weighted", "proposal": "proposal"}[best]
+        b = _per_run(rows, lab("samples", tag))
+        v = [_qpe(b[r], steps) / _qpe(qu[r], steps) for r in qu]
+        assert row["verdict"]["queries_ratio"]["mean"] == pytest.approx(np.mean(v), rel=1e-12)
     # the weighting agent's effective samples are ESS values, not counts: below its positive draws
     we = _per_run(rows, lab("samples", "weighted"))
     eff = sum(float(r["belief_effective"]) for rs in we.values() for r in rs)

@@ -385,7 +385,7 @@ def test_bad_knobs_name_the_culprit(spec, words):
 
 
 def test_families_registry():
-    assert set(FAMILIES) == {"random", "search", "sparse"}
+    assert set(FAMILIES) == {"random", "search", "sparse", "static", "parity", "needle"}
     assert qbrl.load("random:states=2,obs=1,max_parents=1").name == FAMILIES["random"](
         "random:states=2,obs=1,max_parents=1").name
     assert math.isclose(qbrl.load("search:bits=2,noise=0.1,mix=0.5,discount=0.5").discount, 0.5)

@@ -145,12 +145,15 @@ def run(args: argparse.Namespace) -> int:
     data = adv.series(sweep_rows(read_rows(res.path), sweep))
     rows = [adv.row_of(s, p, data, info=infos[p]) for p in s.problems]
     rows += [adv.row_of(s, p, data, info=infos[p], aer=True) for p in s.aer_problems]
-    law = adv.fit_law(rows)
+    law = adv.fit_law([r for r in rows if not adv.held_out(r["problem"])])  # the held-out rows are predicted
     for r in rows:
         r["predicted_ratio"] = adv.predicted_ratio(law, r["c_l_over_q_l"])
+    reward_tests = adv.correct_rewards(rows)
+    stats = adv.statistics(rows, seed=s.seed)
+    verdict = adv.verdict_summary(rows)
     walls = _walls(res.runs_path, sweep)
     doc = {
-        "rows": rows, "law": law,
+        "rows": rows, "law": law, "verdict": verdict, "statistics": stats, "reward_tests": reward_tests,
         "settings": {"problems": list(s.problems), "runs": s.runs, "steps": s.steps, "samples": s.samples,
                      "horizon": s.horizon, "seed": s.seed, "backend": s.backend,
                      "aer_problems": list(s.aer_problems), "aer_runs": s.aer_runs, "aer_steps": s.aer_steps,

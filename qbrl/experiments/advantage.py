@@ -45,15 +45,31 @@ from typing import Any
 
 import numpy as np
 
+from .advantage_stats import (
+    adjusted_pvalues,
+    bootstrap_slope,
+    correct_reward_differences,
+    half_law,
+    law_fit,
+    mean_interval,
+    out_of_sample,
+    paired_test,
+    pulls,
+    slope_by_range,
+)
 from .summary import Estimate
 from .sweeps import Sweep, SweepConfig
 
 __all__ = ["AdvantageSettings", "QUICK", "FULL", "SUITES", "SCHEDULES", "REWARD_AGENTS", "suite_problems",
-           "advantage_sweep", "series", "row_of", "fit_law", "Series", "AER_BACKENDS"]
+           "advantage_sweep", "series", "row_of", "fit_law", "Series", "AER_BACKENDS", "CLASSICAL", "statistics",
+           "verdict_summary", "correct_rewards", "held_out"]
 
 SCHEDULES = ("exponential", "warm", "optimal", "oracle")
 RATIO_KEYS = {"exponential": "exponential", "warm": "warm", "optimal": "optimal", "oracle": "ceiling"}
-REWARD_AGENTS = ("classical", "weighted", "quantum")
+REWARD_AGENTS = ("classical", "weighted", "proposal", "quantum")
+# the classical belief updates the verdict compares with: agent kind -> name in the rows
+CLASSICAL = {"classical": "rejection", "weighted": "weighting", "proposal": "proposal", "filter": "exact"}
+QUERY_ESTIMATORS = ("rejection", "weighting", "proposal")  # those that spend generative draws
 AER_BACKENDS = ("aer", "aer-mps")
 
 
@@ -178,12 +194,12 @@ def configs_of(s: AdvantageSettings, problem: str, *, aer: bool = False,
                 ("budget", "quantum", "exponential"): _config(s, problem, "budget", "quantum", backend=b, aer=True)}
     runs = min(s.big_runs, s.runs) if states is not None and states > s.big_states else None
     out = {}
-    for agent in ("classical", "weighted"):
+    for agent in ("classical", "weighted", "proposal", "filter"):
         out[("samples", agent, "")] = _config(s, problem, "samples", agent, runs=runs)
     for sch in SCHEDULES:
         out[("samples", "quantum", sch)] = _config(s, problem, "samples", "quantum", schedule=sch, backend=s.backend,
                                                    runs=runs)
-    for agent in ("classical", "weighted"):
+    for agent in ("classical", "weighted", "proposal"):
         out[("budget", agent, "")] = _config(s, problem, "budget", agent, runs=runs)
     out[("budget", "quantum", "exponential")] = _config(s, problem, "budget", "quantum", backend=s.backend, runs=runs)
     return out
@@ -216,17 +232,38 @@ class Series:
 
     def queries_per_effective(self) -> np.ndarray:
         """Per run: belief-update queries (trees and real updates) per effective sample."""
-        q = self.per_run("belief_queries") + self.per_run("update_queries")
+        return self.per_effective("queries")
+
+    def per_effective(self, unit: str) -> np.ndarray:
+        """Per run: belief-update ``unit`` ("queries", "evaluations", "cx"; trees and real updates)
+        per effective sample."""
+        q = self.per_run(f"belief_{unit}") + self.per_run(f"update_{unit}")
         e = self.per_run("belief_effective") + self.per_run("update_effective")
         with np.errstate(divide="ignore", invalid="ignore"):
             return q / e
+
+    def exact_per_sample(self, samples: int) -> np.ndarray:
+        """Per run, for the exact filter: evaluations per update (trees and real updates) over l,
+        plus one lookup per sample drawn from the exact posterior: what l samples of it cost."""
+        ev = self.per_run("belief_evaluations") + self.per_run("update_evaluations")
+        n = self.per_run("belief_updates") + self.shape[1]  # tree updates, plus one real update per step
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return ev / n / samples + 1.0
+
+    def executed(self) -> dict:
+        """What the runs executed: circuits, shots and simulation seconds (the proof an Aer row ran)."""
+        return {"circuits": int(np.nansum(self.columns["executed_circuits"])),
+                "shots": int(np.nansum(self.columns["executed_shots"])),
+                "simulation_s": float(np.nansum(self.columns["simulation_s"]))}
 
     def final_reward(self) -> np.ndarray:
         return self.columns["cumulative_reward"][:, -1]
 
 
 _NUMERIC = ("cumulative_reward", "belief_queries", "update_queries", "belief_effective", "update_effective",
-            "belief_accepted", "update_accepted", "c_l_exact", "q_l_exact")
+            "belief_accepted", "update_accepted", "c_l_exact", "q_l_exact", "belief_evaluations",
+            "update_evaluations", "belief_cx", "update_cx", "belief_updates", "executed_circuits",
+            "executed_shots", "simulation_s")
 
 
 def series(rows: Sequence[dict]) -> dict[str, Series]:
@@ -291,9 +328,13 @@ def row_of(s: AdvantageSettings, problem: str, data: dict[str, Series], *, info:
     for agent in REWARD_AGENTS:
         key = ("budget", agent, "exponential" if agent == "quantum" else "")
         rewards[agent] = get[key].final_reward()
-    diffs = {f"{a}-classical": _est(rewards[a] - rewards["classical"]) for a in ("weighted", "quantum")}
-    diffs["quantum-weighted"] = _est(rewards["quantum"] - rewards["weighted"])
+    raw = {f"{a}-classical": rewards[a] - rewards["classical"] for a in ("weighted", "proposal", "quantum")}
+    raw["quantum-weighted"] = rewards["quantum"] - rewards["weighted"]
+    raw["quantum-proposal"] = rewards["quantum"] - rewards["proposal"]
+    diffs = {k: _est(v) for k, v in raw.items()}
     ratio_c = float(np.sum(c) / np.sum(q))
+    proposal = _ratio(get[("samples", "proposal", "")], qexp)
+    verdict_part = _verdict(s, get, qexp)
     return {
         "problem": problem, "states": info["states"], "observations": info["observations"],
         "actions": info["actions"], "qubits": info["qubits"],
@@ -303,18 +344,83 @@ def row_of(s: AdvantageSettings, problem: str, data: dict[str, Series], *, info:
         "cost_ratio": {RATIO_KEYS[k]: (_num(v) if v is not None else None) for k, v in ratios.items()},
         "cost_ratio_sem": {RATIO_KEYS[k]: (_sem(v) if v is not None else None) for k, v in ratios.items()},
         "weighted_ratio": _num(weighted), "weighted_ratio_sem": _sem(weighted),
+        "proposal_ratio": _num(proposal), "proposal_ratio_sem": _sem(proposal),
+        **verdict_part,
         "c_l_over_q_l": ratio_c, "c_l_over_q_l_sem": _sem(cq), "omega_eff": ratio_c ** 2,
         "queries_per_sample": {
             "classical": _num(_est(cl.queries_per_effective())),
             "weighted": _num(_est(get[("samples", "weighted", "")].queries_per_effective())),
+            "proposal": _num(_est(get[("samples", "proposal", "")].queries_per_effective())),
             "quantum": _num(_est(qexp.queries_per_effective())),
         },
         "reward": {a: {"mean": _num(_est(v)), "sem": _sem(_est(v))} for a, v in rewards.items()},
-        **({"ideal_same_runs": _same_runs(ratios["exponential"], weighted, same)} if aer else {}),
-        "reward_difference": {k: {"mean": _num(v), "sem": _sem(v),
-                                  "significant": bool(_num(v) is not None and _sem(v) is not None
-                                                      and abs(v.mean) > 2 * v.sem)}
-                              for k, v in diffs.items()},
+        **({"ideal_same_runs": _same_runs(ratios["exponential"], weighted, same),
+            "executed": {"quantum_samples": qexp.executed(),
+                         "quantum_budget": get[("budget", "quantum", "exponential")].executed()}} if aer else {}),
+        "reward_difference": {k: _difference(raw[k], v) for k, v in diffs.items()},
+    }
+
+
+def _difference(values: np.ndarray, e: Estimate) -> dict:
+    """A paired reward difference: mean, s.e.m., the sign-flip test's p (``paired_test``) and,
+    until the map corrects for multiple tests (:func:`correct_rewards`), ``significant`` False."""
+    test = paired_test([float(v) for v in values])
+    return {"mean": _num(e), "sem": _sem(e), "p_value": test["p_value"], "test": "sign-flip permutation (exact)",
+            "significant": False}
+
+
+def correct_rewards(rows: list[dict], *, alpha: float = 0.05) -> dict:
+    """Holm's correction over every reward difference of the map (all rows, all comparisons):
+    sets each entry's ``significant`` and ``p_adjusted``; returns the summary."""
+    out = correct_reward_differences(rows, alpha=alpha, method="holm")
+    keyed = {(e["problem"], e.get("backend"), e["comparison"]): e for e in out["significant"]}
+    entries = [(r, k, d) for r in rows for k, d in r["reward_difference"].items()]
+    adjusted = adjusted_pvalues([d.get("p_value") for _, _, d in entries], method="holm")
+    for (r, k, d), p_adj in zip(entries, adjusted):
+        d["p_adjusted"] = p_adj
+        d["significant"] = (r["problem"], r.get("backend"), k) in keyed
+    return out
+
+
+def _interval_verdict(values: np.ndarray) -> tuple[str, dict]:
+    """'quantum wins' if the Student-t 95 % interval of the paired per-run ratio (best classical
+    cost / quantum cost) lies above 1, 'quantum loses' if below, else 'tie'."""
+    v = [float(x) for x in values if np.isfinite(x)]
+    if not v:
+        return "tie", {"mean": None, "n": 0}
+    iv = mean_interval(v)
+    low, high = iv["low"], iv["high"]
+    if low is None or high is None:  # one run: no interval
+        low = high = iv["mean"]
+    word = "quantum wins" if low > 1 else "quantum loses" if high < 1 else "tie"
+    return word, {k: iv[k] for k in ("mean", "sem", "dof", "low", "high", "n")}
+
+
+def _verdict(s: AdvantageSettings, get: dict, qexp: Series) -> dict:
+    """``cost``, ``best_classical`` and ``verdict`` of one row (see the module docstring)."""
+    per: dict[str, dict[str, np.ndarray | None]] = {}
+    for kind, name in CLASSICAL.items():
+        ser = get[("samples", kind, "")]
+        if name == "exact":
+            per[name] = {"queries": None, "evaluations": ser.exact_per_sample(s.samples), "cx": None}
+        else:
+            per[name] = {"queries": ser.per_effective("queries"), "evaluations": ser.per_effective("evaluations"),
+                         "cx": None}
+    per["quantum"] = {"queries": qexp.per_effective("queries"), "evaluations": None, "cx": qexp.per_effective("cx")}
+    cost = {e: {u: (None if v is None else _num(_est(v))) for u, v in units.items()} for e, units in per.items()}
+    by_q = min(QUERY_ESTIMATORS, key=lambda e: cost[e]["queries"] if cost[e]["queries"] is not None else math.inf)
+    by_ops = min(CLASSICAL.values(), key=lambda e: cost[e]["evaluations"] if cost[e]["evaluations"] is not None
+                 else math.inf)
+    wq, q_iv = _interval_verdict(per[by_q]["queries"] / per["quantum"]["queries"])
+    wo, o_iv = _interval_verdict(per[by_ops]["evaluations"] / per["quantum"]["cx"])
+    return {
+        "cost": cost,
+        "best_classical": {"estimator": by_q, "queries": cost[by_q]["queries"], "evaluations": cost[by_q]["evaluations"],
+                           "by_operations": {"estimator": by_ops, "evaluations": cost[by_ops]["evaluations"]}},
+        "verdict": {"queries": wq, "operations": wo, "queries_ratio": q_iv, "operations_ratio": o_iv,
+                    "against": {"queries": by_q, "operations": by_ops},
+                    "rule": "paired per-run ratio best classical / quantum; Student-t 95 % interval above 1: "
+                            "quantum wins, below 1: quantum loses, else tie"},
     }
 
 
@@ -365,6 +471,54 @@ def fit_law(rows: Sequence[dict], *, schedule: str = "exponential") -> dict:
     out.update(slope=float(beta[1]), slope_sem=float(math.sqrt(cov[1, 1]) * scale), intercept=float(beta[0]),
                intercept_sem=float(math.sqrt(cov[0, 0]) * scale), chi2_dof=chi2,
                overhead=float(math.exp(-a_half)), overhead_sem=float(math.exp(-a_half) * a_sem))
+    return out
+
+
+def held_out(problem: str) -> bool:
+    """Rows the law is not fitted on, so that it predicts them out of sample: the flat sparse
+    POMDPs, Cassandra files and the families built against the classical baselines."""
+    return (problem.startswith(("sparse:", "static:", "parity:", "needle:"))
+            or problem.lower().endswith((".pomdp", ".pomdpx")))
+
+
+def statistics(rows: Sequence[dict], *, schedule: str = "exponential", seed: int = 0) -> dict:
+    """What a referee asks of the law (:mod:`qbrl.experiments.advantage_stats`): the free fit on
+    the tuning rows with its own χ² and p-value, a bootstrap interval of the slope over rows, the
+    slope on sub-ranges, the slope-½ law with its own χ², out-of-sample predictions of the
+    held-out rows (:func:`held_out`) and the pulls of every fitted row."""
+    fit = law_fit(rows, schedule=schedule, exclude=held_out)
+    return {
+        "fit": {k: v for k, v in fit.items() if k not in ("cov", "exclude")},
+        "bootstrap": bootstrap_slope(rows, schedule=schedule, seed=seed),
+        "by_range": slope_by_range(rows, schedule=schedule),
+        "half_law": half_law(rows, schedule=schedule),
+        "out_of_sample": out_of_sample(rows, held_out, schedule=schedule),
+        "pulls": pulls(rows, fit),
+        "held_out": sorted({r["problem"] for r in rows if held_out(r["problem"])}),
+    }
+
+
+def verdict_summary(rows: Sequence[dict]) -> dict:
+    """Per family (the spec prefix, 'bundled' or 'file'): rows, how many the quantum sampler wins,
+    ties and loses in queries and in operations, and which classical estimator is best."""
+    out: dict[str, dict] = {}
+    for r in rows:
+        p = r["problem"]
+        fam = p.split(":")[0] if ":" in p else ("file" if p.lower().endswith((".pomdp", ".pomdpx")) else "bundled")
+        if r["backend"] != "ideal":
+            fam += " (aer)"
+        f = out.setdefault(fam, {"rows": 0, "queries": {}, "operations": {}, "best_queries": {}, "best_operations": {},
+                                 "max_queries_ratio": None})
+        f["rows"] += 1
+        for unit in ("queries", "operations"):
+            w = r["verdict"][unit]
+            f[unit][w] = f[unit].get(w, 0) + 1
+        bq, bo = r["best_classical"]["estimator"], r["best_classical"]["by_operations"]["estimator"]
+        f["best_queries"][bq] = f["best_queries"].get(bq, 0) + 1
+        f["best_operations"][bo] = f["best_operations"].get(bo, 0) + 1
+        m = r["verdict"]["queries_ratio"].get("mean")
+        if m is not None and (f["max_queries_ratio"] is None or m > f["max_queries_ratio"]["mean"]):
+            f["max_queries_ratio"] = {"problem": p, "mean": m}
     return out
 
 

@@ -118,7 +118,8 @@ STEP_COLUMNS = (
     "shots", "grover_iterations", "sampler_jobs", "update_queries", "update_accepted",
     "belief_samples", "c_l", "q_l", "c_l_exact", "q_l_exact", "emulation_ratio", "gates_cx",
     "gates_ops", "belief_reset", "plan_wall_s", "belief_effective", "update_effective",
-    "belief_evaluations", "update_evaluations", "belief_cx", "update_cx",
+    "belief_evaluations", "update_evaluations", "belief_cx", "update_cx", "belief_updates",
+    "executed_circuits", "executed_shots", "simulation_s",
 )
 
 
@@ -150,6 +151,8 @@ def step_rows(ddn: DynamicDecisionNetwork, episode: Episode) -> list[dict]:
             "plan_wall_s": s.plan.wall_s, "belief_effective": b.effective_samples,
             "update_effective": s.update.effective_samples,
             "belief_evaluations": b.evaluations, "update_evaluations": s.update.evaluations,
-            "belief_cx": b.cx, "update_cx": s.update.cx,
+            "belief_cx": b.cx, "update_cx": s.update.cx, "belief_updates": len(s.plan.updates),
+            "executed_circuits": b.circuits + s.update.circuits, "executed_shots": b.shots + s.update.shots,
+            "simulation_s": b.simulation_s + s.update.simulation_s,
         })
     return rows

@@ -10,8 +10,11 @@
   ``"random:states=N,obs=K,max_parents=M,seed=S"`` for a random sparse factored network
   (:mod:`qbrl.problems.random_ddn`), ``"search:bits=K,noise=E,mix=M"`` for a search problem
   (:mod:`qbrl.problems.search`), ``"sparse:states=N,observations=O"`` for a flat sparse
-  Cassandra POMDP (:func:`qbrl.problems.synthetic.sparse_from_spec`). A generated network's name
-  is its canonical spec.
+  Cassandra POMDP (:func:`qbrl.problems.synthetic.sparse_from_spec`), and the families built to
+  be hard for classical belief updates (:mod:`qbrl.problems.hard`): ``"static:bits=N,read=K,noise=E"``
+  (static bits read by an informative sensor), ``"parity:bits=N,obs=K,order=M,noise=E"``
+  (observations that are joint functions of M bits), ``"needle:bits=N,actions=A,detect=D,false_alarm=F"``
+  (a static target, region probes, a rare hit). A generated network's name is its canonical spec.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ import os
 from collections.abc import Callable
 
 from ..model import DynamicDecisionNetwork
-from . import random_ddn, search, synthetic
+from . import hard, random_ddn, search, synthetic
 from .paper import gridworld, robot, tiger
 from .search import search_problem, search_spec
 
@@ -38,9 +41,13 @@ FAMILIES: dict[str, Callable[[str], DynamicDecisionNetwork]] = {
     "random": random_ddn.from_spec,
     "search": search.from_spec,
     "sparse": synthetic.sparse_from_spec,
+    "static": hard.static_from_spec,
+    "parity": hard.parity_from_spec,
+    "needle": hard.needle_from_spec,
 }
-_SPEC_FORMATS = ("'random:states=N,obs=K,max_parents=M,seed=S', 'search:bits=K,noise=E,mix=M' or "
-                 "'sparse:states=N,observations=O'")
+_SPEC_FORMATS = ("'random:states=N,obs=K,max_parents=M,seed=S', 'search:bits=K,noise=E,mix=M', "
+                 "'sparse:states=N,observations=O', 'static:bits=N,read=K,noise=E', "
+                 "'parity:bits=N,obs=K,order=M,noise=E' or 'needle:bits=N,actions=A,detect=D,false_alarm=F'")
 
 
 def load(spec: str | os.PathLike) -> DynamicDecisionNetwork:
