@@ -221,6 +221,19 @@ def markdown(rows: list[dict], law: dict) -> str:
             + " | ".join(_f(cr[k], cs[k]) for k in ("exponential", "warm", "optimal", "ceiling"))
             + f" | {_f(r['weighted_ratio'], r['weighted_ratio_sem'])} | "
             + " | ".join(_f(rw[a]["mean"], rw[a]["sem"], 1) for a in ("classical", "weighted", "quantum")) + " |")
+    lines += ["", "Verdict against the best classical estimator (per accepted or effective sample):", "",
+              "| problem | backend | rejection q | weighting q | proposal q | quantum q | best (queries) | verdict "
+              "queries | best (operations) | its evaluations | quantum CX | verdict operations |",
+              "|" + "---|" * 12]
+    for r in rows:
+        c, v = r["cost"], r["verdict"]
+        lines.append(
+            f"| {r['problem']} | {r['simulator']} | " + " | ".join(_f(c[e]["queries"], None, 1) for e in
+                                                              ("rejection", "weighting", "proposal", "quantum"))
+            + f" | {r['best_classical']['estimator']} | {v['queries']} ({_f(v['queries_ratio'].get('mean'))}) | "
+            f"{r['best_classical']['by_operations']['estimator']} | "
+            f"{_f(r['best_classical']['by_operations']['evaluations'], None, 0)} | {_f(c['quantum']['cx'], None, 0)} | "
+            f"{v['operations']} ({_f(v['operations_ratio'].get('mean'), None, 3)}) |")
     lines.append("")
     if law.get("slope") is not None:
         lines.append(f"Law (ideal rows, exponential search): log ratio = {law['intercept']:.2f} ± {law['intercept_sem']:.2f} "

@@ -93,13 +93,23 @@ SUITES: dict[str, tuple[str, ...]] = {
                "random:states=5,obs=6,max_parents=2,obs_noise=0.05,mix=0.5,seed=2",
                "random:states=5,obs=6,max_parents=2,obs_noise=0.4,mix=0.5,seed=2",
                "random:states=6,obs=3,max_parents=2,obs_values=4,obs_concentration=0.1,seed=3"),
+    # built to be hard for the classical baselines (qbrl.problems.hard): static bits read by a noisy
+    # sensor, noisy parities of many bits, a needle with a rare hit; the last two of each are the largest
+    "hard": ("static:bits=6,read=3,noise=0.05", "static:bits=7,read=4,noise=0.02,actions=7",
+             "static:bits=6,read=5,noise=0.0,actions=6", "static:bits=7,read=5,noise=0.03,mix=0.01,actions=7",
+             "static:bits=8,read=6,noise=0.0,actions=4", "static:bits=8,read=6,noise=0.01,actions=4",
+             "parity:bits=6,obs=3,order=4,noise=0.05", "parity:bits=7,obs=4,order=5,noise=0.02,actions=3",
+             "parity:bits=7,obs=5,order=4,noise=0.0,seed=1", "parity:bits=8,obs=6,order=4,noise=0.0,seed=1",
+             "needle:bits=6,actions=8,detect=0.9,false_alarm=0.01,extra=2",
+             "needle:bits=7,actions=16,detect=0.9,false_alarm=0.01,extra=3",
+             "needle:bits=8,actions=32,detect=0.95,false_alarm=0.002"),
     # flat Cassandra POMDPs with many states and observations (the file format of the benchmarks)
     "sparse": ("sparse:states=30,observations=17,actions=3,seed=1",
                "sparse:states=60,observations=21,actions=3,seed=2",
                "sparse:states=100,observations=40,actions=3,successors=8,seed=3"),
 }
 QUICK_SUITE = ("tiger", _cube(3, 0.05, 1.0), _cube(5, 0.05, 1.0), _cube(4, 0.05, 0.3),
-               "random:states=4,obs=4,max_parents=2,obs_noise=0.05,mix=0.5,seed=1")
+               "random:states=4,obs=4,max_parents=2,obs_noise=0.05,mix=0.5,seed=1", "static:bits=4,read=3,noise=0.0,actions=4")
 
 
 def suite_problems(names: Iterable[str], *, quick: bool = False) -> tuple[str, ...]:
@@ -171,7 +181,8 @@ class AdvantageSettings:
 QUICK = AdvantageSettings(problems=QUICK_SUITE, runs=2, steps=3, samples=5,
                           aer_problems=(_cube(3, 0.05, 1.0),), aer_runs=1, aer_steps=2, aer_backend="aer")
 FULL = AdvantageSettings(problems=suite_problems(["all"]), runs=8, steps=10, samples=10,
-                         aer_problems=(_cube(6, 0.01, 1.0), _cube(6, 0.0, 0.5)), aer_runs=2, aer_steps=3)
+                         aer_problems=("static:bits=6,read=5,noise=0.0,actions=6", _cube(6, 0.0, 0.5)), aer_runs=2,
+                         aer_steps=3)
 
 
 def _config(s: AdvantageSettings, problem: str, protocol: str, agent: str, *, schedule: str = "exponential",
