@@ -25,7 +25,13 @@ import numpy as np
 from .derived import DerivedCache
 from .errors import BudgetExhausted
 from .evaluations import draw_evaluations, proposal_evaluations
-from .exact import evidence_probability, impossible_evidence, next_given_states, slice_variables, transition_kernel
+from .exact import (
+    evidence_probability,
+    impossible_evidence,
+    next_given_states,
+    slice_variables,
+    transition_kernel,
+)
 from .model import DynamicDecisionNetwork
 from .rng import RngLike, as_generator
 from .stats import SamplingStats

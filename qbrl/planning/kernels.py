@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import BudgetExhausted
 from ..exact import impossible_evidence
-from ..sampling import proposal_sample, rejection_sample, weighted_sample
+from ..sampling import rejection_sample, weighted_sample
 from ..stats import SamplingStats
 from .tables import RowSampler
 
