@@ -17,7 +17,8 @@ if TYPE_CHECKING:  # the heavy layers are imported in run(), so --help stays fas
     from ..experiments.progress import Progress as _ProgressType
     from ..model import DynamicDecisionNetwork
 
-HELP = "run one lookahead agent (exact, classical, weighted, quantum, emulated) on a hidden-state simulation"
+HELP = ("run one lookahead agent (exact, filter, classical, weighted, proposal, quantum, emulated) on a "
+        "hidden-state simulation")
 
 __all__ = ["HELP", "add_arguments", "run", "add_common_arguments", "agent_options", "Progress",
            "report", "write_csv", "check_out", "AGENT_KINDS", "BACKENDS", "SCHEDULES"]
@@ -218,9 +219,13 @@ def explain(args: argparse.Namespace, results: Mapping[str, Sequence[Episode]]) 
         "above 1 the quantum agent paid less, below 1 it paid more). c_l/q_l = the paper's ideal ratio from "
         "exact probabilities of the agent's trees (no circuit overhead).",
     ]
-    if "weighted" in {e.kind for eps in results.values() for e in eps[:1]}:
-        lines.append("weighted: likelihood weighting; its l is an effective sample size (Σw)²/Σw², and its cost "
-                     "ratio uses queries per effective sample.")
+    kinds = {e.kind for eps in results.values() for e in eps[:1]}
+    if kinds & {"weighted", "proposal"}:
+        lines.append("weighted (likelihood weighting) and proposal (the evidence-aware particle update): l is an "
+                     "effective sample size (Σw)²/Σw², and their cost ratio uses queries per effective sample.")
+    if "filter" in kinds:
+        lines.append("filter: exact belief updates (no queries; their cost is counted in evaluations, "
+                     "docs/nomenclature.md).")
     names = list(results)
     ref = "classical" if "classical" in results else None
     for name in names:
