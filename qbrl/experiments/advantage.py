@@ -17,12 +17,23 @@ A row (:func:`row_of`) reports, mean ± s.e.m. over runs, paired by run:
 - ``cost_ratio[schedule]``: the classical agent's belief-update queries per accepted sample over
   the quantum agent's (every Grover iteration paid, 2k + 1 queries per shot);
 - ``weighted_ratio``: the weighting agent's queries per *effective* sample (ESS) over the
-  quantum (exponential) agent's queries per accepted sample: > 1 where the quantum sampler beats
-  the best classical sampler here;
+  quantum (exponential) agent's queries per accepted sample; ``proposal_ratio`` the same for
+  the evidence-aware proposal (draws per effective sample);
+- ``cost[estimator]``: {queries, evaluations, cx} per accepted or effective sample of rejection,
+  weighting, proposal, the exact filter (``filter`` agent: no queries; evaluations per update / l
+  + one draw per sample) and the quantum sampler (queries and executed CX);
+  ``cost_fixed_budget``: queries per effective sample under the budget protocol (no stop rule);
+- ``best_classical``: the estimator with the fewest queries per effective sample among
+  rejection, weighting and proposal (and, under ``by_operations``, the one with the fewest
+  evaluations among all four); ``verdict`` {queries, operations}: "quantum wins" / "quantum
+  loses" / "tie" by the Student-t 95 % interval of the paired per-run ratio best classical /
+  quantum (queries against queries; evaluations against CX);
 - ``c_l_over_q_l``: Σ c_l / Σ q_l with exact P(o | b, a) over the classical agent's trees (the
   paper's ideal ratio), and ``omega_eff`` = (c_l / q_l)², the number of equiprobable
   observations with the same ratio (the effective |Ω|);
-- ``reward[agent]``: final cumulative reward under the budget protocol.
+- ``reward[agent]``: final cumulative reward under the budget protocol, and
+  ``reward_difference``: paired differences with the exact sign-flip test's p, corrected by Holm
+  over the whole map (:func:`correct_rewards`).
 
 The law (:func:`fit_law`): log(ratio) = intercept + slope · log(omega_eff), weighted least squares
 over the ideal rows (exponential schedule), with the slope's standard error; the √ law is slope
@@ -408,7 +419,14 @@ def _interval_verdict(values: np.ndarray) -> tuple[str, dict]:
 
 
 def _verdict(s: AdvantageSettings, get: dict, qexp: Series) -> dict:
-    """``cost``, ``best_classical`` and ``verdict`` of one row (see the module docstring)."""
+    """``cost``, ``cost_fixed_budget``, ``best_classical`` and ``verdict`` of one row.
+
+    ``cost[estimator]`` = {queries, evaluations, cx} per accepted or effective sample under the
+    samples protocol (the weighted samplers stop at ESS >= l, which favours them slightly:
+    heavy-tailed weights reach the target at lucky moments); ``cost_fixed_budget[estimator]`` =
+    queries per effective sample of the budget protocol's fixed ceil(l / P̂) draws per update, Σ
+    over a run (no stop rule). The verdict uses ``cost``, the cheaper classical figure.
+    """
     per: dict[str, dict[str, np.ndarray | None]] = {}
     for kind, name in CLASSICAL.items():
         ser = get[("samples", kind, "")]
@@ -424,8 +442,12 @@ def _verdict(s: AdvantageSettings, get: dict, qexp: Series) -> dict:
                  else math.inf)
     wq, q_iv = _interval_verdict(per[by_q]["queries"] / per["quantum"]["queries"])
     wo, o_iv = _interval_verdict(per[by_ops]["evaluations"] / per["quantum"]["cx"])
+    fixed = {name: _num(_est(get[("budget", kind, "")].per_effective("queries")))
+             for kind, name in (("classical", "rejection"), ("weighted", "weighting"), ("proposal", "proposal"))}
+    fixed["quantum"] = _num(_est(get[("budget", "quantum", "exponential")].per_effective("queries")))
     return {
         "cost": cost,
+        "cost_fixed_budget": fixed,
         "best_classical": {"estimator": by_q, "queries": cost[by_q]["queries"], "evaluations": cost[by_q]["evaluations"],
                            "by_operations": {"estimator": by_ops, "evaluations": cost[by_ops]["evaluations"]}},
         "verdict": {"queries": wq, "operations": wo, "queries_ratio": q_iv, "operations_ratio": o_iv,
