@@ -233,6 +233,42 @@ def plot_weighted_ratio(ax, rows: Sequence[Mapping[str, Any]]) -> None:
     ax.legend(fontsize=7)
 
 
+def plot_verdict(ax, rows: Sequence[Mapping[str, Any]], unit: str = "queries") -> None:
+    """The verdict's paired ratio best classical ÷ quantum (``unit`` "queries": queries against
+    queries; "operations": evaluations against CX) vs Ω_eff, one colour per family, Aer rows
+    hollow; error bars the Student-t 95 % intervals. Above 1 the quantum sampler wins."""
+    key = f"{unit}_ratio"
+    fams: dict[str, list] = {}
+    for r in rows:
+        iv = r.get("verdict", {}).get(key, {})
+        if iv.get("mean") is None:
+            continue
+        fam = r["problem"].split(":")[0] if ":" in r["problem"] else "bundled / files"
+        fams.setdefault(fam, []).append((r, iv))
+    for i, fam in enumerate(sorted(fams)):
+        for aer in (False, True):
+            g = [(r, iv) for r, iv in fams[fam] if (r["backend"] != "ideal") == aer]
+            if not g:
+                continue
+            y = np.array([iv["mean"] for _, iv in g])
+            lo = np.array([iv["low"] if iv.get("low") is not None else iv["mean"] for _, iv in g])
+            hi = np.array([iv["high"] if iv.get("high") is not None else iv["mean"] for _, iv in g])
+            lo = np.minimum(lo, y)
+            ax.errorbar([r["omega_eff"] for r, _ in g], y, yerr=[y - np.maximum(lo, y * 1e-3), hi - y],
+                        fmt="s" if aer else "o", ms=5, capsize=2, color=f"C{i % 10}", mfc="none" if aer else None,
+                        label=fam + (" (Aer circuits)" if aer else ""))
+    ax.axhline(1.0, color="grey", lw=0.8)
+    if unit == "queries":
+        ax.axhline(2.0, color="grey", lw=0.6, ls=":")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("effective observations Ω_eff = (c_l / q_l)²")
+    what = "queries ÷ queries" if unit == "queries" else "evaluations ÷ CX"
+    ax.set_ylabel(f"best classical ÷ quantum ({what})")
+    ax.set_title(f"Verdict in {unit} (> 1: quantum wins; 95 % t intervals)")
+    ax.legend(fontsize=7)
+
+
 def plot_ratio_vs_mixing(ax, rows: Sequence[Mapping[str, Any]]) -> bool:
     """Cost ratios vs the mixing probability of the ``search:`` rows that differ only in ``mix``
     (the largest such family); error bars ± 1 s.e.m. over runs. False if there is none."""

@@ -11,7 +11,7 @@ every quantum agent on Aer.
 
 Outputs under ``--out``: ``advantage.csv`` (the sweep, resumable), ``advantage.json`` (``rows``
 and the fitted ``law``), ``advantage.md`` and the figures ``advantage_ratio_vs_omega.png``,
-``advantage_ratio_vs_mixing.png``, ``advantage_reward.png``. ``--json`` prints the JSON.
+``advantage_ratio_vs_mixing.png``, ``advantage_reward.png``, ``advantage_verdict.png``. ``--json`` prints the JSON.
 """
 
 from __future__ import annotations
@@ -267,6 +267,10 @@ def draw(out: Path, rows: list[dict], law: dict) -> list[Path]:
     plots.plot_advantage_ratio(a1, rows, law)
     plots.plot_weighted_ratio(a2, rows)
     save(fig, "advantage_ratio_vs_omega.png")
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 5))
+    plots.plot_verdict(a1, rows, "queries")
+    plots.plot_verdict(a2, rows, "operations")
+    save(fig, "advantage_verdict.png")
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     if plots.plot_ratio_vs_mixing(ax, rows):
         save(fig, "advantage_ratio_vs_mixing.png")
