@@ -20,7 +20,7 @@ import numpy as np
 from ..evaluations import draw_evaluations, exact_update_evaluations, proposal_evaluations
 from ..exact import belief_update, impossible_evidence
 from ..model import DynamicDecisionNetwork
-from ..sampling import proposal_sample
+from ..sampling import proposal_sample, weighted_sample
 from ..stats import SamplingStats
 from .kernels import proposal_dense, rejection_dense, rejection_generic, weighted_dense, weighted_generic
 from .tables import DenseTables, RowSampler
@@ -177,8 +177,37 @@ class ClassicalRejection:
         return {"belief": self.name}
 
 
+class _Particles:
+    """The batch update shared by the weighted particle estimators: the dense kernel over the
+    planner's tables, else the per-query sampler of :mod:`qbrl.sampling`; the self-normalised
+    weighted histogram of s' is the posterior."""
+
+    name = ""
+    sampled = True
+
+    def updates(self, ddn, tables, beliefs, node, action, observation, *, accepted=None, budgets=None,
+                p_estimates=None, gen=None, max_queries=10**7, states=None) -> BeliefBatch:
+        if node.size == 0:
+            return _empty(ddn, self.name)
+        t0 = time.perf_counter()
+        kw = dict(accepted=accepted, budgets=budgets, gen=gen, max_queries=max_queries)
+        if tables is not None:
+            mass, spent, nonzero, ess, distinct = self._dense(tables, beliefs, node, action, observation, ddn=ddn,
+                                                              states=states, **kw)
+            evals = self._evaluations(ddn, action, spent, distinct)
+            parts: tuple[SamplingStats, ...] = ()
+        else:
+            mass, spent, nonzero, ess, parts = weighted_generic(ddn, beliefs, node, action, observation,
+                                                                sampler=self._sampler, **kw)
+            evals = np.array([p.evaluations for p in parts], dtype=np.int64)
+        return _weighted_batch(beliefs, node, mass, spent, nonzero, ess, t0, self.name, evals, parts)
+
+    def describe(self) -> dict:
+        return {"belief": self.name}
+
+
 @dataclass(frozen=True)
-class WeightedParticles:
+class WeightedParticles(_Particles):
     """Likelihood weighting (the bootstrap particle update): s ~ b, s' ~ T(s, a), weight P(o | s, s', a).
 
     Every draw is one query; the posterior is the self-normalised weighted histogram of s', and
@@ -190,31 +219,16 @@ class WeightedParticles:
     """
 
     name = "weighted"
-    sampled = True
+    _dense = staticmethod(weighted_dense)
+    _sampler = staticmethod(weighted_sample)
 
-    def updates(self, ddn, tables, beliefs, node, action, observation, *, accepted=None, budgets=None,
-                p_estimates=None, gen=None, max_queries=10**7, states=None) -> BeliefBatch:
-        if node.size == 0:
-            return _empty(ddn, self.name)
-        t0 = time.perf_counter()
-        if tables is not None:
-            mass, spent, nonzero, ess, _ = weighted_dense(
-                tables, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
-                gen=gen, max_queries=max_queries, ddn=ddn, states=states)
-            parts = ()
-        else:
-            mass, spent, nonzero, ess, parts = weighted_generic(
-                ddn, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
-                gen=gen, max_queries=max_queries)
-        evals = spent * _per_action(ddn, action, lambda d, a: draw_evaluations(d, a, "weighted"))
-        return _weighted_batch(beliefs, node, mass, spent, nonzero, ess, t0, self.name, evals, parts)
-
-    def describe(self) -> dict:
-        return {"belief": self.name}
+    @staticmethod
+    def _evaluations(ddn, action, spent, distinct):
+        return spent * _per_action(ddn, action, lambda d, a: draw_evaluations(d, a, "weighted"))
 
 
 @dataclass(frozen=True)
-class ProposalParticles:
+class ProposalParticles(_Particles):
     """The evidence-aware ("optimal proposal") particle update: s ~ b, weight P(o | s, a),
     s' ~ P(s' | s, a, o) (:func:`qbrl.sampling.proposal_sample`).
 
@@ -227,29 +241,13 @@ class ProposalParticles:
     """
 
     name = "proposal"
-    sampled = True
+    _dense = staticmethod(proposal_dense)
+    _sampler = staticmethod(proposal_sample)
 
-    def updates(self, ddn, tables, beliefs, node, action, observation, *, accepted=None, budgets=None,
-                p_estimates=None, gen=None, max_queries=10**7, states=None) -> BeliefBatch:
-        if node.size == 0:
-            return _empty(ddn, self.name)
-        t0 = time.perf_counter()
-        if tables is not None:
-            mass, spent, nonzero, ess, distinct = proposal_dense(
-                tables, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
-                gen=gen, max_queries=max_queries, ddn=ddn, states=states)
-            evals = (spent * _per_action(ddn, action, lambda d, a: draw_evaluations(d, a, "proposal"))
-                     + distinct * _per_action(ddn, action, proposal_evaluations))
-            parts = ()
-        else:
-            mass, spent, nonzero, ess, parts = weighted_generic(
-                ddn, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
-                gen=gen, max_queries=max_queries, sampler=proposal_sample)
-            evals = np.array([p.evaluations for p in parts], dtype=np.int64)
-        return _weighted_batch(beliefs, node, mass, spent, nonzero, ess, t0, self.name, evals, parts)
-
-    def describe(self) -> dict:
-        return {"belief": self.name}
+    @staticmethod
+    def _evaluations(ddn, action, spent, distinct):
+        return (spent * _per_action(ddn, action, lambda d, a: draw_evaluations(d, a, "proposal"))
+                + distinct * _per_action(ddn, action, proposal_evaluations))
 
 
 @dataclass(frozen=True, eq=False)
