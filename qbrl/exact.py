@@ -104,13 +104,50 @@ def next_given_states(ddn: DynamicDecisionNetwork, action: Any, observation: Any
     k = transition_kernel(ddn, a)
     if k is not None:
         return np.ascontiguousarray(k[idx, :, o])
-    onehot = np.zeros((idx.size, ddn.n_states))
-    onehot[np.arange(idx.size), idx] = 1.0
-    ops, pos = _factors(ddn, a, slice_variables(ddn), ddn.observation_values(o))
-    batch = len(pos)
-    ops = [onehot.reshape(idx.size, *ddn.state_shape), [batch] + [pos[s] for s in ddn.states]] + ops
-    out = np.einsum(*ops, [batch] + [pos[n] for n in ddn.next_states], optimize="greedy")
-    return out.reshape(idx.size, -1)
+    return _next_given_states_factored(ddn, a, o, idx)
+
+
+def _next_given_states_factored(ddn: DynamicDecisionNetwork, a: int, o: int, idx: np.ndarray) -> np.ndarray:
+    """:func:`next_given_states` without a joint table: the slice's CPTs multiplied one by one in
+    topological order with the m states as a batch axis, each variable summed out after its last
+    use (intermediates stay (m, S', ...), never S × S')."""
+    m = idx.size
+    values = dict(zip(ddn.states, np.unravel_index(idx, ddn.state_shape))) if ddn.states else {}
+    fixed = ddn.observation_values(o)
+    names = slice_variables(ddn)
+    needed_after = {}  # variable -> the last slice factor that reads it
+    for j, n in enumerate(names):
+        for p in ddn.cpt_given_action(n, a)[0]:
+            needed_after[p] = j
+    keep = set(ddn.next_states)
+    cur, cur_axes = np.ones(m), []
+    for j, n in enumerate(names):  # multiply the CPTs in topological order, summing out what is done
+        parents, table = ddn.cpt_given_action(n, a)
+        if n in fixed:
+            table = table[..., fixed[n]]
+        axes = list(parents) + ([] if n in fixed else [n])
+        st = [i for i, p in enumerate(parents) if p in values]
+        if st:  # slice-t parents gathered at the m states: a batch axis in front
+            table = np.moveaxis(table, st, list(range(len(st))))[tuple(values[parents[i]] for i in st)]
+            axes = [v for i, v in enumerate(axes) if i not in st]
+        else:
+            table = np.broadcast_to(table, (m, *table.shape))
+        union = cur_axes + [v for v in axes if v not in cur_axes]
+        # broadcast both to (m, *union) and multiply (plain broadcasting: einsum is slow at 12+ axes)
+        a_view = cur.reshape(cur.shape + (1,) * (len(union) - len(cur_axes)))
+        perm = [axes.index(v) + 1 for v in union if v in axes]
+        t_view = np.transpose(table, [0] + perm)
+        shape = [m] + [ddn.card(v) if v in axes else 1 for v in union]
+        prod = a_view * t_view.reshape(shape)
+        drop = tuple(i + 1 for i, v in enumerate(union) if not (v in keep or needed_after.get(v, -1) > j))
+        cur = prod.sum(axis=drop) if drop else prod
+        cur_axes = [v for i, v in enumerate(union) if i + 1 not in drop]
+    missing = [v for v in ddn.next_states if v not in cur_axes]  # a next state nothing constrains
+    for v in missing:
+        cur = cur[..., None] * np.ones(ddn.card(v))
+        cur_axes.append(v)
+    order = [cur_axes.index(v) + 1 for v in ddn.next_states]
+    return np.ascontiguousarray(np.transpose(cur, [0] + order).reshape(m, -1))
 
 
 def _obs_matrix(ddn, a):

@@ -406,13 +406,16 @@ def proposal_sample(
     per_state = proposal_evaluations(ddn, a)
     return _weighted_loop(ddn, a, o, draw, accepted=accepted, budget=budget, max_queries=max_queries,
                           p_exact=p_exact, what="the proposal update", backend="proposal", t0=t0,
-                          evaluations=lambda queries: queries * per_draw + int((slot >= 0).sum()) * per_state)
+                          evaluations=lambda queries: queries * per_draw + int((slot >= 0).sum()) * per_state,
+                          first=2 * (accepted or 0) + 16)  # its weights rarely vanish: start small
 
 
-def _weighted_loop(ddn, a, o, draw, *, accepted, budget, max_queries, p_exact, what, backend, t0, evaluations):
+def _weighted_loop(ddn, a, o, draw, *, accepted, budget, max_queries, p_exact, what, backend, t0, evaluations,
+                   first=1024):
     """The draw loop of the weighted samplers: ``draw(size)`` gives ``(particles, weights)``; stop
     at ESS >= ``accepted`` (queries up to the first draw that reaches it) or after ``budget``
-    draws; ``max_queries`` raises :class:`qbrl.BudgetExhausted`."""
+    draws; ``max_queries`` raises :class:`qbrl.BudgetExhausted`. Without a rate to go by, the
+    batches grow from ``first`` draws by 4x while the ESS is 0."""
     width = len(ddn.next_states)
     xs: list[np.ndarray] = []
     ws: list[np.ndarray] = []
@@ -432,7 +435,7 @@ def _weighted_loop(ddn, a, o, draw, *, accepted, budget, max_queries, p_exact, w
             if accepted == 0 or ess >= accepted * (1 - 1e-12):
                 break
             rate = ess / queries if ess > 0 else (p_exact or 0.0)
-            size = math.ceil(1.2 * (accepted - ess) / rate) + 16 if rate > 0 else 1024 * 4**seen
+            size = math.ceil(1.2 * (accepted - ess) / rate) + 16 if rate > 0 else first * 4**seen
         else:
             size = budget - queries
             if size == 0:

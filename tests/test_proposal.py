@@ -234,3 +234,16 @@ def test_proposal_errors():
     x, w, _ = proposal_sample(never, [0.5, 0.5], 0, 1, budget=200, rng=0)
     assert np.all(x[:, 0] == 1) and np.all(w[x[:, 0] == 1] == 0.5)
     assert ALPHA == 1e-3
+
+
+@pytest.mark.parametrize("spec", ["search:bits=4,noise=0.1,mix=0.3", "gridworld", "robot",
+                                  "random:states=4,obs=3,max_parents=3,obs_noise=0.2,mix=0.3,seed=17",
+                                  "parity:bits=5,obs=3,order=4,noise=0.02,actions=3"])
+def test_factored_conditional_rows_equal_the_dense_kernel(spec):
+    """The no-joint-table path of next_given_states equals the dense kernel's rows exactly."""
+    ddn = qbrl.load(spec)
+    for a in range(ddn.n_actions):
+        k = ex.transition_kernel(ddn, a)
+        for o in range(ddn.n_observations):
+            rows = ex._next_given_states_factored(ddn, a, o, np.arange(ddn.n_states))
+            np.testing.assert_allclose(rows, k[:, :, o], atol=1e-15)
