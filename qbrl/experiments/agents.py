@@ -8,7 +8,7 @@ Agents, by kind:
 - ``classical``: n direct samples for E[r | b, a], m for P(o | b, a), classical rejection
   sampling for belief updates (l accepted samples, or a query budget).
 - ``weighted``: as classical, but belief updates by likelihood weighting (weighted particles
-  until their effective sample size reaches l, or a query budget): the best classical sampler
+  until their effective sample size reaches l, or a query budget): stronger than rejection
   where observations are noisy.
 - ``proposal``: as classical, but belief updates by the evidence-aware particle update (s ~ b
   weighted by P(o | s, a), s' ~ P(s' | s, a, o); ESS >= l, or a query budget): the strongest

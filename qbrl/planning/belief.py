@@ -2,8 +2,9 @@
 
 One protocol (:class:`BeliefEstimator`) and its implementations: :class:`ExactBelief`,
 :class:`ClassicalRejection` (vectorised over the batch on dense networks),
-:class:`WeightedParticles` (likelihood weighting, the best classical sampler where observations
-are noisy; vectorised likewise) and :class:`QuantumRejection` (an executor and a schedule of
+:class:`WeightedParticles` (likelihood weighting, stronger than rejection where observations
+are noisy; vectorised likewise), :class:`ProposalParticles` (the evidence-aware particle update)
+and :class:`QuantumRejection` (an executor and a schedule of
 :mod:`qbrl.quantum`); a batch's result is a :class:`BeliefBatch`. The classical sampling kernels
 live in :mod:`qbrl.planning.kernels`. :func:`belief_updates` is the older functional form.
 Re-exported by :mod:`qbrl.planning.estimators`.
