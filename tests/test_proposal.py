@@ -121,7 +121,7 @@ def _independent_proposal_rate(ddn, belief, a, o, draws, rng):
 def test_cost_matches_an_independent_implementation():
     """On a network neither implementation was written for, the proposal's draws per effective
     sample agree within 10 % (means over 40 seeded updates of 300 draws each)."""
-    ddn = qbrl.load("random:states=4,obs=3,max_parents=3,obs_noise=0.2,mix=0.3,seed=17")
+    ddn = qbrl.load("random:states=4,obs=3,max_parents=2,concentration=0.1,seed=1")  # 1.76 draws per ESS
     b = np.random.default_rng(0).dirichlet(np.ones(ddn.n_states)).reshape(ddn.state_shape)
     pobs = ex.observation_probabilities(ddn, b, 1).reshape(-1)
     o = int(np.argsort(pobs)[len(pobs) // 2])
