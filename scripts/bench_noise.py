@@ -21,6 +21,38 @@ P(e) = 0.02: ``gain_vs_classical`` = (1/p) / the noise-aware queries per sample,
 ``aware_vs_best_fixed`` = its queries per sample / those of the best fixed k whose measured
 TVD ≤ 0.05. ``--png F`` draws acceptance, TVD and queries per sample vs k at P(e) = 0.02.
 ``--quick``: three errors, two queries, fewer shots (under a minute).
+
+Advantage rows ("noise where the advantage lives"; ``advantage_rows`` and ``advantage_summary``
+in ``--json``): the chain above has 3 qubits and 12 CX per Grover iteration; the advantage map's
+ratio lives on 13–19-qubit circuits with 110–258 CX per iteration. For each problem of
+``--problems "spec;spec;..."`` (default :data:`ADVANTAGE_PROBLEMS`; ``--quick``:
+:data:`ADVANTAGE_QUICK`), one representative belief update: the initial belief, action 0 and the
+*typical* observation, the one whose P(o | b, a) is the probability-weighted median of P(o | b, a)
+(sort the observations by P(o | b, a) and take the first whose cumulative probability reaches
+1/2: the observation a random step of the agent meets "in the middle"). A row (``"model":
+"calibration"``, the calibration *model*, not a simulation) holds
+
+- ``qubits``, ``cx_b``, ``cx_per_iteration`` (CX of one G in the Aer basis as executed: BG^1 − BG^0,
+  as ``calibrate`` counts it; ``cx_per_iteration_max``: the largest over the problem's templates,
+  which is what ``calibrate``'s conservative F_G is built from), ``p_evidence``;
+- the classical costs per effective sample, exact from the dense tables: ``queries_classical`` =
+  1/p (rejection), ``queries_weighted`` = E[w²]/E[w]² with w = P(o | s, s', a), s ~ b, s' ~ T
+  (likelihood weighting), ``queries_proposal`` = E[w²]/E[w]² with w = P(o | s, a), s ~ b (the
+  evidence-aware proposal: s' drawn from P(s' | s, o, a)); ``best_classical`` the least of them;
+- per two-qubit error e2 of :data:`ADVANTAGE_GRID` under ``NoiseSpec.device_like(e2)``: the
+  calibration's F_B, F_G, the ``noise-aware`` schedule's k (``NoiseAware.choose``), its predicted
+  queries per accepted sample (2k+1)/a_k and its TVD bound;
+- ``error_budget_2q``: the largest e2 (bisection on log e2 to 5 %) at which the quantum sampler
+  beats classical rejection with TVD bound <= 0.05, and ``error_budget_2q_best`` the same against
+  the best classical estimator (None with a ``why``). A noisy k = 0 never counts as beating: it is
+  rejection on a noisy device, cheaper per accepted sample only because misread rejections pass.
+
+``"model": "aer-noise"`` rows validate the model on the real transpiled circuits of problems of at
+most :data:`AER_NOISE_MAX_QUBITS` qubits (``measure_k`` at k = 0, the ideal k* and the noise-aware
+k under ``noisy_backend(spec=NoiseSpec.device_like(e2))``); wider ones are skipped with the reason
+(``aer_noise_skipped``, with a measured time per shot). ``advantage_summary["devices"]``: the fake
+IBM devices' median two-qubit errors (``FakeKingston``, ``FakeFez``, ``FakeTorino``; the ``ibm``
+extra) against every row's budget, and for the small rows the CX per G once routed to the device.
 """
 
 from __future__ import annotations
@@ -47,7 +79,15 @@ from qbrl.quantum import (
     noisy_backend,
     rejection_sample,
 )
-from qbrl.quantum.noise import empirical_distribution, measure_k, total_variation
+from qbrl.quantum.noise import (
+    NoiseCalibration,
+    _device_spec,
+    _gate_fidelity,
+    empirical_distribution,
+    fake_device,
+    measure_k,
+    total_variation,
+)
 
 ERRORS = (0.0, 5e-4, 1e-3, 2e-3, 4e-3, 8e-3)
 CHAIN_P = (0.005, 0.01, 0.02, 0.05, 0.1, 0.2)
@@ -81,13 +121,16 @@ def measure_backend(name, backend, spec_or_device, qs, *, accepted, cap, gen, ks
     rows = []
     e2 = spec_or_device.error_2q if isinstance(spec_or_device, NoiseSpec) else None
     target = getattr(backend, "qbrl_target", None)
+    # a circuit routed to a fake device spans all its qubits (156); Aer simulates only the active ones,
+    # which the statevector guard (it counts the circuit's width) does not see
+    limit = float("inf") if target is not None else None
     for qname, ddn, belief, a, o in qs:
         cx = cx_of(ddn, a, o, target)
         p = BeliefQuery(ddn, belief, a, o, accepted=1).p_exact
         for k in ks_for(p):
             acc = max(float(acceptance_probability(k, p)), p)
             shots = int(min(cap, math.ceil(accepted / acc)))
-            pt = measure_k(ddn, belief, a, o, k=k, shots=shots, backend=backend, rng=gen)
+            pt = measure_k(ddn, belief, a, o, k=k, shots=shots, backend=backend, rng=gen, memory_limit=limit)
             rows.append({
                 "backend": name, "error_2q": e2, "problem": qname, "schedule": "fixed", "p": round(p, 6),
                 "k": k, "shots": pt.shots, "accepted": pt.accepted, "queries": pt.queries,
@@ -98,7 +141,8 @@ def measure_backend(name, backend, spec_or_device, qs, *, accepted, cap, gen, ks
             })
         cal = calibrate(ddn, backend if not isinstance(spec_or_device, NoiseSpec) else spec_or_device)
         sched = NoiseAware(calibration=cal, tvd_bound=TVD_GOAL)
-        s, st = rejection_sample(ddn, belief, a, o, accepted=accepted, schedule=sched, backend=backend, rng=gen)
+        s, st = rejection_sample(ddn, belief, a, o, accepted=accepted, schedule=sched, backend=backend, rng=gen,
+                                 memory_limit=limit)
         post = belief_update(ddn, ddn.validate_belief(belief), ddn.action_index(a), ddn.observation_index(o))
         hist = dict(st.k_histogram)
         k_main = max(hist, key=hist.get)
@@ -134,6 +178,400 @@ def summarize(rows) -> dict:
         "goal": "tvd <= 0.05, gain_vs_classical >= 3, aware_vs_best_fixed <= 1.2",
         "goal_met": bool(aware["tvd"] <= TVD_GOAL and gain >= 3 and ratio is not None and ratio <= 1.2),
     }
+
+
+# --- advantage rows: noise where the advantage lives ---------------------------------------------
+
+ADVANTAGE_PROBLEMS = (
+    "search:bits=6,noise=0.01,mix=1.0",  # 19 qubits
+    "search:bits=6,noise=0.0,mix=0.5",  # 19
+    "random:states=5,obs=6,max_parents=2,obs_noise=0.05,mix=0.5,seed=2",  # 17
+    "search:bits=4,noise=0.01,mix=1.0",  # 13
+)
+ADVANTAGE_QUICK = ("search:bits=3,noise=0.01,mix=1.0",)  # 10 qubits
+ADVANTAGE_GRID = (0.0, *(float(f"{e:.3g}") for e in np.geomspace(1e-5, 1e-2, 13)))
+ADVANTAGE_DEVICES = ("kingston", "fez", "torino")  # newest Heron first
+AER_NOISE_MAX_QUBITS = 13
+AER_NOISE_E2 = (5e-4, 1e-3, 2e-3)  # around the calibrated budgets (~1e-3)
+AER_NOISE_E2_QUICK = (1e-3, 2e-3)
+GAIN_GOAL, GAIN_GOAL_E2 = 2.0, 1e-3
+BUDGET_REL, BUDGET_TOP = 0.05, 0.1
+
+
+def typical_observation(p_obs) -> int:
+    """The observation whose P(o | b, a) is the probability-weighted median of P(o | b, a): sorted
+    by P(o | b, a) (ties in index order), the first whose cumulative probability reaches 1/2."""
+    p_obs = np.asarray(p_obs, dtype=float)
+    order = np.argsort(p_obs, kind="stable")
+    cum = np.cumsum(p_obs[order])
+    return int(order[min(int(np.searchsorted(cum, 0.5 * cum[-1])), len(order) - 1)])
+
+
+def per_ess_costs(tables, belief, action: int, observation: int) -> dict:
+    """Exact asymptotic queries per effective sample, E[w²]/E[w]², of the classical estimators of
+    P(s' | b, a, o) from the dense tables (``qbrl.planning.tables.dense_tables``):
+
+    - ``rejection``: w = 1[o drawn = o], E[w²] = E[w] = p: 1/p;
+    - ``weighting`` (likelihood weighting): w = P(o | s, s', a), s ~ b, s' ~ T[a, s];
+    - ``proposal`` (evidence-aware): w = P(o | s, a), s ~ b (s' then drawn from P(s' | s, o, a)).
+
+    Rao-Blackwell orders them: proposal <= weighting <= rejection.
+    """
+    b = np.asarray(belief, dtype=float).reshape(-1)
+    a, o = int(action), int(observation)
+    trans, z, po = tables.T[a], tables.Z[a, :, :, o], tables.O[a, :, o]
+    p = float(b @ po)
+    return {"p": p, "rejection": 1.0 / p,
+            "weighting": float(np.einsum("s,st,st->", b, trans, z * z)) / p**2,
+            "proposal": float(b @ (po * po)) / p**2}
+
+
+def quantum_point(ddn, e2: float, p: float) -> dict:
+    """The noise-aware schedule's plan for P(e) = p under ``NoiseSpec.device_like(e2)``, from the
+    calibration model (``calibrate``) and the schedule's own ``choose``."""
+    cal = calibrate(ddn, NoiseSpec.device_like(e2))
+    k = NoiseAware(calibration=cal, tvd_bound=TVD_GOAL).choose(p)
+    acc = float(cal.acceptance(k, p))
+    eps = float(cal.contamination(k, p))
+    q = (2 * k + 1) / acc
+    return {"error_2q": e2, "fidelity_b": cal.fidelity_b, "fidelity_g": cal.fidelity_g, "k": k, "acceptance": acc,
+            "queries_per_sample": q, "contamination": eps, "queries_per_clean_sample": q / max(1 - eps, 1e-300),
+            "tvd_bound": float(cal.tvd_bound(k, p))}
+
+
+def beats(pt: dict, cost: float) -> bool:
+    """The quantum plan beats a classical cost: amplified (k >= 1; a noisy k = 0 is rejection on a
+    noisy device), TVD bound <= 0.05 and fewer queries per accepted sample."""
+    return pt["k"] >= 1 and pt["tvd_bound"] <= TVD_GOAL and pt["queries_per_sample"] < cost
+
+
+def error_budget(point, cost: float, pts: list[dict]) -> tuple[float | None, float | None, bool]:
+    """``(lo, hi, monotone)``: ``lo`` the largest e2 found at which ``point(e2)`` beats ``cost``
+    (None: not even at e2 = 0), ``hi`` the e2 just above it that does not (``hi/lo <= 1.05``; None:
+    still beats at :data:`BUDGET_TOP`); ``monotone``: the grid's verdicts are a run of wins then
+    a run of losses."""
+    ok = [beats(pt, cost) for pt in pts]
+    grid = [pt["error_2q"] for pt in pts]
+    monotone = all(ok[i] or not ok[i + 1] for i in range(len(ok) - 1))
+    if not ok[0]:
+        return None, None, monotone
+    fail = next((i for i, v in enumerate(ok) if not v), None)
+    if fail is None:
+        lo, hi = grid[-1], None
+        while lo < BUDGET_TOP:
+            e = min(2 * lo, BUDGET_TOP)
+            if not beats(point(e), cost):
+                hi = e
+                break
+            lo = e
+        if hi is None:
+            return lo, None, monotone
+    else:
+        lo, hi = grid[fail - 1], grid[fail]
+    if lo == 0:
+        lo = hi * 1e-3
+        if not beats(point(lo), cost):
+            return 0.0, lo, monotone
+    while hi / lo > 1 + BUDGET_REL:
+        mid = math.sqrt(lo * hi)
+        if beats(point(mid), cost):
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi, monotone
+
+
+def _limit(pt: dict, cost: float, name: str) -> str:
+    """Why the plan at ``pt`` does not beat ``cost`` (in numbers)."""
+    head = (f"at e2 = {pt['error_2q']:.3g}: F_G = {pt['fidelity_g']:.3f} per iteration, F_B = {pt['fidelity_b']:.3f}; "
+            f"the noise-aware schedule picks k = {pt['k']} ({pt['queries_per_sample']:.3g} queries per sample, "
+            f"TVD bound {pt['tvd_bound']:.3f})")
+    if pt["k"] == 0:
+        return head + ": no amplification left (k = 0 is rejection on a noisy device)"
+    if pt["tvd_bound"] > TVD_GOAL:
+        return head + f": TVD bound above {TVD_GOAL}"
+    return head + f" against {name}'s {cost:.3g}"
+
+
+def advantage_row(spec: str, *, action: int = 0) -> dict:
+    """The calibration-model row of one problem (see the module docstring)."""
+    t0 = time.perf_counter()
+    from qbrl.planning.tables import dense_tables
+
+    ddn = qbrl.load(spec)
+    tables = dense_tables(ddn)
+    if tables is None:
+        raise ValueError(f"{spec}: no dense tables (too large for the exact per-ESS costs)")
+    belief = ddn.initial_belief()
+    p_obs = np.asarray(belief, dtype=float).reshape(-1) @ tables.O[action]
+    o = typical_observation(p_obs)
+    costs = per_ess_costs(tables, belief, action, o)
+    p = costs["p"]
+    p_engine = BeliefQuery(ddn, belief, action, o, accepted=1).p_exact
+    if abs(p - p_engine) > 1e-9 * max(1.0, p):
+        raise AssertionError(f"{spec}: dense-table P(o|b,a) {p} != the engine's {p_engine}")
+    tpl = belief_update_template(ddn, action, o)
+    r0, r1 = tpl.resources("BG^k", k=0), tpl.resources("BG^k", k=1)
+    cx_g_max = 0
+    for a in range(len(ddn.action_labels)):
+        for oo in range(len(ddn.observation_labels)):
+            t = belief_update_template(ddn, a, oo)
+            cx_g_max = max(cx_g_max, t.resources("BG^k", k=1).cx - t.resources("BG^k", k=0).cx)
+    classical = {"rejection": costs["rejection"], "weighting": costs["weighting"], "proposal": costs["proposal"]}
+    best_name = min(classical, key=classical.get)
+    best = classical[best_name]
+
+    def point(e2):
+        return quantum_point(ddn, e2, p)
+
+    pts = [point(e) for e in ADVANTAGE_GRID]
+    for pt in pts:
+        pt["gain_vs_rejection"] = costs["rejection"] / pt["queries_per_sample"]
+        pt["gain_vs_best"] = best / pt["queries_per_sample"]
+        pt["beats_rejection"] = beats(pt, costs["rejection"])
+        pt["beats_best"] = beats(pt, best)
+    lo, hi, mono = error_budget(point, costs["rejection"], pts)
+    lo_b, hi_b, mono_b = error_budget(point, best, pts)
+    lo_2, hi_2, _ = error_budget(point, costs["rejection"] / GAIN_GOAL, pts)
+    k_ideal = pts[0]["k"]
+    row = {
+        "model": "calibration", "problem": spec, "action": ddn.action_labels[action],
+        "observation": ddn.observation_labels[o], "observation_rule": "probability-weighted median of P(o|b,a)",
+        "belief": "initial", "p_evidence": p, "qubits": int(tpl.amplified(0).num_qubits),
+        "cx_b": int(r0.cx), "cx_per_iteration": int(r1.cx - r0.cx), "cx_per_iteration_max": int(cx_g_max),
+        "queries_classical": costs["rejection"], "queries_weighted": costs["weighting"],
+        "queries_proposal": costs["proposal"], "best_classical": {"name": best_name, "queries": best},
+        "k_ideal": k_ideal, "queries_ideal": pts[0]["queries_per_sample"],
+        "grid": pts,
+        "error_budget_2q": lo, "error_budget_2q_above": hi, "grid_monotone": mono,
+        "error_budget_2q_best": lo_b, "error_budget_2q_best_above": hi_b, "grid_monotone_best": mono_b,
+        "error_budget_2q_2x": lo_2, "error_budget_2q_2x_above": hi_2,
+    }
+    if lo is None:
+        row["why"] = _limit(pts[0], costs["rejection"], "rejection")
+    elif hi is not None:
+        row["limit"] = _limit(point(hi), costs["rejection"], "rejection")
+    if lo_b is None:
+        q0 = pts[0]["queries_per_sample"]
+        row["why_best"] = (f"{best_name} needs {best:.3g} {'query' if best < 1.5 else 'queries'} per effective sample; "
+                           f"quantum needs >= 1 "
+                           f"({q0:.3g} at e2 = 0, k = {k_ideal})")
+    elif hi_b is not None:
+        row["limit_best"] = _limit(point(hi_b), best, best_name)
+    row["wall_s"] = time.perf_counter() - t0
+    return row
+
+
+def _tvd_floor(post: np.ndarray, n: int) -> float:
+    """Expected TVD of an n-sample empirical law from ``post`` (normal approximation)."""
+    q = np.asarray(post, dtype=float).reshape(-1)
+    return float(0.5 * np.sum(np.sqrt(2 * q * (1 - q) / (math.pi * max(n, 1))))) if n else math.nan
+
+
+def template_calibration(tpl, ddn, spec: NoiseSpec, target=None) -> NoiseCalibration:
+    """The calibration of one template alone (``calibrate`` takes the worst over all templates)."""
+    r0 = tpl.resources("BG^k", k=0, target=target).ops
+    r1 = tpl.resources("BG^k", k=1, target=target).ops
+    g_ops = {n: max(0, r1.get(n, 0) - r0.get(n, 0)) for n in set(r0) | set(r1)}
+    return NoiseCalibration(fidelity_b=max(_gate_fidelity(r0, spec), 1e-12),
+                            fidelity_g=max(_gate_fidelity(g_ops, spec), 1e-12), readout=spec.readout,
+                            evidence_bits=max(1, len(tpl.evidence_qubits)),
+                            query_bits=max(1, len(tpl.layout.qubits_of(ddn.next_states))), label="template")
+
+
+def aer_noise_rows(row: dict, errors, *, shots_k0: int, shots_k: int, gen) -> list[dict]:
+    """Aer NoiseModel runs on the real transpiled circuits of ``row``'s query, beside the model."""
+    ddn = qbrl.load(row["problem"])
+    a, o = row["action"], row["observation"]
+    belief = ddn.initial_belief()
+    p = row["p_evidence"]
+    tpl = belief_update_template(ddn, a, o)
+    post = belief_update(ddn, ddn.validate_belief(belief), ddn.action_index(a), ddn.observation_index(o))
+    out = []
+    for e2 in errors:
+        spec = NoiseSpec.device_like(e2)
+        be = noisy_backend(spec=spec)
+        cal, cal_t = calibrate(ddn, spec), template_calibration(tpl, ddn, spec)
+        k_aware = NoiseAware(calibration=cal, tvd_bound=TVD_GOAL).choose(p)
+        for k in sorted({0, row["k_ideal"], k_aware}):
+            t0 = time.perf_counter()
+            pt = measure_k(ddn, belief, a, o, k=k, shots=shots_k0 if k == 0 else shots_k, backend=be, rng=gen)
+            out.append({
+                "model": "aer-noise", "problem": row["problem"], "qubits": row["qubits"], "error_2q": e2, "k": k,
+                "k_role": ",".join(n for n, kk in (("rejection", 0), ("ideal", row["k_ideal"]), ("noise-aware", k_aware))
+                                   if kk == k),
+                "shots": pt.shots, "accepted": pt.accepted, "p": p, "acceptance_ideal": pt.acceptance_ideal,
+                "acceptance": pt.acceptance, "acceptance_model": float(cal.acceptance(k, p)),
+                "acceptance_model_template": float(cal_t.acceptance(k, p)),
+                "tvd": None if math.isnan(pt.tvd) else pt.tvd, "tvd_floor": _tvd_floor(post, pt.accepted),
+                "tvd_bound_model": float(cal.tvd_bound(k, p)),
+                "tvd_bound_model_template": float(cal_t.tvd_bound(k, p)),
+                "queries_per_sample": pt.queries_per_sample if pt.accepted else None,
+                "queries_per_sample_model": (2 * k + 1) / float(cal.acceptance(k, p)),
+                "queries_per_sample_model_template": (2 * k + 1) / float(cal_t.acceptance(k, p)),
+                "queries_classical": row["queries_classical"], "wall_s": time.perf_counter() - t0,
+            })
+    return out
+
+
+def aer_noise_probe(row: dict, *, shots: int = 4, e2: float = SUMMARY_E2, gen=None) -> str:
+    """Why a wide row's noisy Aer run is skipped: the measured time per shot of B·G^1, scaled."""
+    ddn = qbrl.load(row["problem"])
+    be = noisy_backend(spec=NoiseSpec.device_like(e2))
+    args = (ddn, ddn.initial_belief(), row["action"], row["observation"])
+    measure_k(*args, k=1, shots=1, backend=be, rng=gen)  # compile and transpile once, untimed
+    t0 = time.perf_counter()
+    measure_k(*args, k=1, shots=shots, backend=be, rng=gen)
+    per_shot = (time.perf_counter() - t0) / shots
+    k = max(1, row["k_ideal"])
+    cx0, cx1 = row["cx_b"], row["cx_b"] + row["cx_per_iteration"]
+    cxk = row["cx_b"] + k * row["cx_per_iteration"]
+    hours = per_shot / cx1 * (cx0 + cxk) * 2000 * len(AER_NOISE_E2) / 3600  # time ~ CX per shot
+    return (f"{row['qubits']} qubits: noisy Aer took {per_shot:.2f} s per shot of B·G^1 ({cx1} CX) here "
+            f"({shots} shots, e2 = {e2:g}); 2,000 shots at k = 0 and at k* = {k} ({cxk} CX) for "
+            f"{len(AER_NOISE_E2)} errors would take about {hours:.1f} h, beyond this bench's ~15 minutes")
+
+
+def device_entries(rows: list[dict], *, route_max_qubits: int = AER_NOISE_MAX_QUBITS,
+                   route_limit_s: float = 120.0) -> tuple[list[dict], str | None]:
+    """The fake IBM devices' median errors against every row's budget (and the routed CX per G for
+    rows of at most ``route_max_qubits`` qubits); ``(entries, skipped_reason)``."""
+    try:
+        import qiskit_ibm_runtime  # noqa: F401
+    except ImportError as exc:
+        return [], f"qiskit-ibm-runtime not installed ({exc}); pip install 'qbrl[ibm]'"
+    entries = []
+    spent = 0.0
+    for name in ADVANTAGE_DEVICES:
+        fake = fake_device(name)
+        ds = _device_spec(fake)
+        e = {"name": type(fake).__name__, "device": fake.name, "num_qubits": int(fake.num_qubits),
+             "median_2q_error": ds.error_2q, "median_1q_error": ds.error_1q, "median_readout_error": ds.readout,
+             "within_budget": {r["problem"]: bool(r["error_budget_2q"] is not None and ds.error_2q <= r["error_budget_2q"])
+                               for r in rows},
+             "within_budget_best": {r["problem"]: (None if r["error_budget_2q_best"] is None
+                                                   else bool(ds.error_2q <= r["error_budget_2q_best"])) for r in rows},
+             "routed": {}}
+        for r in rows:
+            if r["qubits"] > route_max_qubits:
+                continue
+            if spent > route_limit_s:
+                e["routed"][r["problem"]] = {"skipped": f"routing budget of {route_limit_s:.0f} s spent"}
+                continue
+            t0 = time.perf_counter()
+            ddn = qbrl.load(r["problem"])
+            tpl = belief_update_template(ddn, r["action"], r["observation"])
+            c0 = tpl.resources("BG^k", k=0, target=fake).cx
+            c1 = tpl.resources("BG^k", k=1, target=fake).cx
+            cal = template_calibration(tpl, ddn, ds, target=fake)
+            p = r["p_evidence"]
+            k = NoiseAware(calibration=cal, tvd_bound=TVD_GOAL).choose(p)
+            q = (2 * k + 1) / float(cal.acceptance(k, p))
+            dt = time.perf_counter() - t0
+            spent += dt
+            e["routed"][r["problem"]] = {
+                "cx_b": int(c0), "cx_per_iteration": int(c1 - c0), "cx_per_iteration_unrouted": r["cx_per_iteration"],
+                "fidelity_g": cal.fidelity_g, "fidelity_b": cal.fidelity_b,
+                "noise_aware_k": k, "queries_per_sample": q, "tvd_bound": float(cal.tvd_bound(k, p)),
+                "gain_vs_rejection": r["queries_classical"] / q, "transpile_s": dt,
+                "beats_rejection": beats({"k": k, "tvd_bound": float(cal.tvd_bound(k, p)), "queries_per_sample": q},
+                                         r["queries_classical"]),
+                "model": "template calibration on the routed circuit with the device's median errors",
+            }
+        entries.append(e)
+    return entries, None
+
+
+def advantage_summary(rows: list[dict], devices: list[dict], devices_skipped: str | None,
+                      aer_skipped: dict) -> dict:
+    """Per problem: the error budgets, and whether a >= 2x gain over rejection survives e2 >= 1e-3
+    at TVD bound <= 0.05 (if not, why, in numbers)."""
+    probs = {}
+    for r in rows:
+        good = [pt for pt in r["grid"] if pt["error_2q"] >= GAIN_GOAL_E2 * (1 - 1e-9) and pt["k"] >= 1
+                and pt["tvd_bound"] <= TVD_GOAL]
+        gains = [pt["gain_vs_rejection"] for pt in good]
+        keeps = bool(gains and max(gains) >= GAIN_GOAL)
+        at = min((pt for pt in r["grid"] if pt["error_2q"] >= GAIN_GOAL_E2 * (1 - 1e-9)),
+                 key=lambda pt: pt["error_2q"])
+        ideal = r["grid"][0]
+        s = {
+            "qubits": r["qubits"], "cx_per_iteration": r["cx_per_iteration"], "p_evidence": r["p_evidence"],
+            "queries_classical": r["queries_classical"], "best_classical": r["best_classical"],
+            "k_ideal": r["k_ideal"], "gain_ideal": ideal["gain_vs_rejection"],
+            "error_budget_2q": r["error_budget_2q"], "error_budget_2q_best": r["error_budget_2q_best"],
+            "error_budget_2q_2x": r["error_budget_2q_2x"],
+            "keeps_2x_at_1e-3": keeps, "max_gain_at_or_above_1e-3": max(gains) if gains else None,
+            "at_1e-3": {key: at[key] for key in ("error_2q", "fidelity_b", "fidelity_g", "k", "queries_per_sample",
+                                                   "gain_vs_rejection", "tvd_bound")},
+        }
+        if not keeps:
+            fk = at["fidelity_b"] * at["fidelity_g"] ** r["k_ideal"]
+            s["why"] = (f"at e2 = 1e-3 one G ({r['cx_per_iteration_max']} CX) keeps F_G = {at['fidelity_g']:.3f}, "
+                        f"so the ideal k* = {r['k_ideal']} would leave F = F_B·F_G^k* = {fk:.3f}; the noise-aware "
+                        f"schedule picks k = {at['k']}: {at['queries_per_sample']:.3g} queries per sample "
+                        f"({at['gain_vs_rejection']:.2f}x rejection's {r['queries_classical']:.3g}), "
+                        f"TVD bound {at['tvd_bound']:.3f}")
+        if r.get("why_best"):
+            s["why_best"] = r["why_best"]
+        if r["problem"] in aer_skipped:
+            s["aer_noise_skipped"] = aer_skipped[r["problem"]]
+        probs[r["problem"]] = s
+    any2 = any(s["keeps_2x_at_1e-3"] for s in probs.values())
+    out = {"tvd_goal": TVD_GOAL, "gain_goal": GAIN_GOAL, "gain_goal_error_2q": GAIN_GOAL_E2,
+           "problems": probs, "any_keeps_2x_at_1e-3": any2, "devices": devices}
+    if devices_skipped:
+        out["devices_skipped"] = devices_skipped
+    if not any2:
+        out["why"] = "; ".join(f"{k}: {v['why']}" for k, v in probs.items() if "why" in v)
+    return out
+
+
+def run_advantage(problems, *, quick: bool, gen) -> tuple[list[dict], dict]:
+    """``(advantage_rows, advantage_summary)``."""
+    t0 = time.perf_counter()
+    cal_rows = [advantage_row(spec) for spec in problems]
+    t_model = time.perf_counter() - t0
+    aer_rows, aer_skipped = [], {}
+    t1 = time.perf_counter()
+    probed = None
+    for r in cal_rows:
+        if r["qubits"] <= AER_NOISE_MAX_QUBITS:
+            aer_rows += aer_noise_rows(r, AER_NOISE_E2_QUICK if quick else AER_NOISE_E2,
+                                       shots_k0=3000 if quick else 8000, shots_k=600 if quick else 1500, gen=gen)
+        elif quick:
+            aer_skipped[r["problem"]] = f"{r['qubits']} qubits > {AER_NOISE_MAX_QUBITS} (not probed in --quick)"
+        else:
+            if probed is None:
+                probed = aer_noise_probe(r, gen=gen)
+                aer_skipped[r["problem"]] = probed
+            else:
+                aer_skipped[r["problem"]] = (f"{r['qubits']} qubits > {AER_NOISE_MAX_QUBITS}: as slow as the probe "
+                                             f"above ({probed.split(':', 1)[1].strip()})")
+    for r in cal_rows:
+        if r["problem"] in aer_skipped:
+            r["aer_noise_skipped"] = aer_skipped[r["problem"]]
+    t_aer = time.perf_counter() - t1
+    t2 = time.perf_counter()
+    devices, dev_skipped = device_entries(cal_rows)
+    summary = advantage_summary(cal_rows, devices, dev_skipped, aer_skipped)
+    for name, s in summary["problems"].items():  # the same question, measured on Aer (noisy TVD: see tvd_floor)
+        mine = [r for r in aer_rows if r["problem"] == name]
+        if not mine:
+            continue
+        ok = [r for r in mine if r["error_2q"] >= GAIN_GOAL_E2 * (1 - 1e-9) and r["k"] >= 1 and r["tvd"] is not None
+              and r["tvd"] <= TVD_GOAL and r["queries_per_sample"]]
+        best = max(ok, key=lambda r: r["queries_classical"] / r["queries_per_sample"]) if ok else None
+        s["aer_noise"] = {
+            "keeps_2x_at_1e-3": bool(best and best["queries_classical"] / best["queries_per_sample"] >= GAIN_GOAL),
+            "best_at_or_above_1e-3": None if best is None else {
+                "error_2q": best["error_2q"], "k": best["k"], "tvd": best["tvd"], "tvd_floor": best["tvd_floor"],
+                "gain_vs_rejection": best["queries_classical"] / best["queries_per_sample"]},
+            "note": "measured TVD includes sampling error (tvd_floor); the calibration's bound is conservative here",
+        }
+    summary["wall_s"] = {"model": t_model, "aer_noise": t_aer, "devices": time.perf_counter() - t2,
+                         "total": time.perf_counter() - t0}
+    return cal_rows + aer_rows, summary
 
 
 def draw(rows, path: str) -> None:
@@ -183,6 +621,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--png", default=None, help="write the three panels to this PNG (plot extra)")
     ap.add_argument("--accepted", type=int, default=None, help="accepted samples wanted per point")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--problems", default=None,
+                    help='advantage rows\' problems, "spec;spec;..." (default: the 13-19-qubit advantage-map '
+                         'problems; --quick: search:bits=3,noise=0.01,mix=1.0); "" skips them')
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     gen = np.random.default_rng(args.seed)
@@ -207,11 +648,19 @@ def main(argv: list[str] | None = None) -> int:
                 devices.append(be.qbrl_label)
                 rows += measure_backend(f"fake_{dev}", be, be.noise, chain, accepted=min(accepted, 4000),
                                         cap=1 << 15, gen=gen, ks_for=lambda p: list(range(7)))
+    if args.problems is None:
+        problems = ADVANTAGE_QUICK if args.quick else ADVANTAGE_PROBLEMS
+    else:
+        problems = tuple(s.strip() for s in args.problems.split(";") if s.strip())
+    adv_rows, adv_summary = run_advantage(problems, quick=args.quick, gen=gen) if problems else ([], {})
     out = {
         "rows": rows,
         "summary": summarize(rows),
+        "advantage_rows": adv_rows,
+        "advantage_summary": adv_summary,
         "config": {"quick": args.quick, "accepted_per_point": accepted, "shot_cap": cap, "seed": args.seed,
                    "noise": "NoiseSpec.device_like(e2): e1 = e2/10, readout = 5*e2", "devices": devices,
+                   "advantage_problems": list(problems), "advantage_grid": list(ADVANTAGE_GRID),
                    "python": sys.version.split()[0], "platform": platform.platform(),
                    "wall_s": time.perf_counter() - t0},
     }
@@ -220,7 +669,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         print(json.dumps(out, indent=1))
     else:
-        print(json.dumps(out["summary"], indent=2))
+        print(json.dumps({"summary": out["summary"], "advantage_summary": out["advantage_summary"]}, indent=2))
     return 0
 
 

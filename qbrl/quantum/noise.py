@@ -389,12 +389,14 @@ class KPoint:
 
 
 def measure_k(ddn: DynamicDecisionNetwork, belief: Any, action: Any, observation: Any, *, k: int, shots: int,
-              backend: Any, rng: RngLike = None, target: Any = None) -> KPoint:
-    """Run ``shots`` attempts of B·G^k on ``backend`` and compare with the exact law."""
+              backend: Any, rng: RngLike = None, target: Any = None, memory_limit: Any = None) -> KPoint:
+    """Run ``shots`` attempts of B·G^k on ``backend`` and compare with the exact law
+    (``memory_limit``: passed to ``sample_many``, see :mod:`qbrl.guards`)."""
     from .engine import BeliefQuery, sample_many
 
     q = BeliefQuery(ddn, belief, action, observation, budget=shots * (2 * k + 1))
-    [(samples, st)] = sample_many([q], schedule=int(k), backend=backend, rng=rng, target=target)
+    [(samples, st)] = sample_many([q], schedule=int(k), backend=backend, rng=rng, target=target,
+                                  memory_limit=memory_limit)
     post = belief_update(ddn, q.belief, q.action, q.observation)
     emp = empirical_distribution(samples, ddn.state_shape)
     p = q.p_exact
