@@ -42,8 +42,9 @@ over the ideal rows (exponential schedule), with the slope's standard error; the
 Aer rows re-run the quantum agents (exponential schedule) on real circuits, with fewer runs and
 steps; their classical and weighted partners are the ideal sweep's series cut to the same runs
 and steps (the same seeds give the same steps), so the pairing holds. ``ideal_same_runs`` holds
-the ideal quantum agent's ratios on those runs and steps and whether Aer agrees with them within
-two combined standard errors.
+the ideal quantum agent's ratios on those runs and steps and whether Aer agrees with them: the
+Student-t 95 % interval of the paired per-run difference, with its degrees of freedom (runs − 1),
+contains 0. ``executed`` says what the Aer agents ran: circuits, shots, simulation seconds.
 """
 
 from __future__ import annotations
@@ -333,7 +334,8 @@ def row_of(s: AdvantageSettings, problem: str, data: dict[str, Series], *, info:
         runs, steps = s.aer_runs, s.aer_steps
         get = {k: v.cut(runs, steps) for k, v in get.items()}
         cl_cut, q_cut = get[("samples", "classical", "")], get[("samples", "quantum", "exponential")]
-        same = {"exponential": _ratio(cl_cut, q_cut), "weighted": _ratio(get[("samples", "weighted", "")], q_cut)}
+        we_cut = get[("samples", "weighted", "")]
+        same = {"exponential": (cl_cut, q_cut), "weighted": (we_cut, q_cut)}
         get.update(mine)
     runs, steps = get[("samples", "classical", "")].shape
     cl = get[("samples", "classical", "")]
@@ -376,7 +378,7 @@ def row_of(s: AdvantageSettings, problem: str, data: dict[str, Series], *, info:
             "quantum": _num(_est(qexp.queries_per_effective())),
         },
         "reward": {a: {"mean": _num(_est(v)), "sem": _sem(_est(v))} for a, v in rewards.items()},
-        **({"ideal_same_runs": _same_runs(ratios["exponential"], weighted, same),
+        **({"ideal_same_runs": _same_runs(same, {"exponential": (cl, qexp), "weighted": (get[("samples", "weighted", "")], qexp)}),
             "executed": {"quantum_samples": qexp.executed(),
                          "quantum_budget": get[("budget", "quantum", "exponential")].executed()}} if aer else {}),
         "reward_difference": {k: _difference(raw[k], v) for k, v in diffs.items()},
@@ -457,15 +459,19 @@ def _verdict(s: AdvantageSettings, get: dict, qexp: Series) -> dict:
     }
 
 
-def _same_runs(aer_ratio: Estimate, aer_weighted: Estimate, ideal: dict[str, Estimate]) -> dict:
-    """The ideal backend's ratios on the Aer row's runs and steps, and whether Aer agrees with them
-    (|difference| <= 2 · sqrt(sem_aer² + sem_ideal²))."""
+def _same_runs(ideal: dict[str, tuple[Series, Series]], aer: dict[str, tuple[Series, Series]]) -> dict:
+    """The ideal backend's ratios on the Aer row's runs and steps, and whether Aer agrees with them:
+    the paired per-run difference (Aer − ideal, the same seeds and steps) has a Student-t 95 %
+    interval that contains 0 (its degrees of freedom stated: runs − 1; ``None`` with one run)."""
     out = {}
-    for key, mine in (("exponential", aer_ratio), ("weighted", aer_weighted)):
-        theirs = ideal[key]
-        se = math.hypot(_sem(mine) or 0.0, _sem(theirs) or 0.0)
-        agree = None if not se else bool(abs(mine.mean - theirs.mean) <= 2 * se)
-        out[key] = {"mean": _num(theirs), "sem": _sem(theirs), "agrees": agree}
+    for key in ("exponential", "weighted"):
+        theirs = ideal[key][0].queries_per_effective() / ideal[key][1].queries_per_effective()
+        mine = aer[key][0].queries_per_effective() / aer[key][1].queries_per_effective()
+        iv = mean_interval([float(v) for v in mine - theirs])
+        agree = None if iv["low"] is None else bool(iv["low"] <= 0 <= iv["high"])
+        e = _est(theirs)
+        out[key] = {"mean": _num(e), "sem": _sem(e), "agrees": agree,
+                    "difference": {k: iv[k] for k in ("mean", "sem", "dof", "low", "high", "level")}}
     return out
 
 
