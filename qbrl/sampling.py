@@ -30,7 +30,6 @@ from .exact import (
     impossible_evidence,
     next_given_states,
     slice_variables,
-    transition_kernel,
 )
 from .model import DynamicDecisionNetwork
 from .rng import RngLike, as_generator
@@ -176,7 +175,9 @@ def _evidence_query(ddn, belief, action, observation, accepted, budget, max_quer
     o = ddn.observation_index(observation)
     b = ddn.validate_belief(belief)
     wanted = ddn.observation_values(o)
-    p_exact = evidence_probability(ddn, b, a, o) if transition_kernel(ddn, a) is not None else None
+    # exact P(o | b, a) (one contraction without a dense kernel): it sizes the numpy batches and
+    # refuses impossible evidence before sampling; the counted queries do not depend on it
+    p_exact = evidence_probability(ddn, b, a, o)
     if p_exact == 0.0 or structurally_impossible(ddn, a, wanted):
         raise impossible_evidence(ddn, a, o)
     return a, o, _cdf(b), wanted, p_exact, _plan(ddn, a, slice_variables(ddn))

@@ -247,3 +247,14 @@ def test_factored_conditional_rows_equal_the_dense_kernel(spec):
         for o in range(ddn.n_observations):
             rows = ex._next_given_states_factored(ddn, a, o, np.arange(ddn.n_states))
             np.testing.assert_allclose(rows, k[:, :, o], atol=1e-15)
+
+
+def test_agent_resets_when_its_update_hits_the_cap_and_pays_for_it():
+    """A real observation so unlikely under the belief that l samples exceed max_queries: the agent
+    restarts from the uniform belief, records the reset and counts the exhausted attempt."""
+    tiger = qbrl.load("tiger")
+    agent = make_agent("classical", tiger, samples=5, max_queries=20)
+    belief = np.array([0.999, 0.001])  # hear-door-2 after listen: P = 0.15, ~33 queries for 5 samples
+    up, reset = agent.update(agent.planner, belief, 0, 1, None, rng=0)
+    assert reset and up.stats.queries > 20 and up.stats.accepted >= 5
+    assert up.belief.reshape(-1)[1] > 0.5  # updated from the uniform belief

@@ -21,7 +21,8 @@ Agents, by kind:
 
 After each real step an agent updates its belief with the inference it plans with (an empirical
 belief of its accepted samples for the sampling agents). If the real observation is impossible
-under the agent's belief, the agent restarts from the uniform belief and records the reset.
+under the agent's belief, or so unlikely that its update hits ``max_queries``, the agent restarts
+from the uniform belief and records the reset (the exhausted attempt's queries are counted).
 
 Protocols (paper §5): ``samples`` — every agent gets l accepted samples per belief update
 (compare queries); ``budget`` — every belief update of every agent gets the same query budget,
@@ -32,16 +33,17 @@ by default the classical agent's expected spend ceil(l / P̂(o | b, a)) (compare
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
-from ..errors import ImpossibleEvidence
+from ..errors import BudgetExhausted, ImpossibleEvidence
 from ..model import DynamicDecisionNetwork
 from ..planning import BeliefUpdate, LookaheadPlanner, PlanRecord
 from ..rng import RngLike
 from ..sampling import DEFAULT_MAX_QUERIES
+from ..stats import SamplingStats
 
 __all__ = ["AGENT_KINDS", "PROTOCOLS", "Agent", "make_agent", "protocol_agents"]
 
@@ -98,11 +100,15 @@ class Agent:
         p_hat = None
         if plan is not None and plan.root_observation is not None:
             p_hat = float(plan.root_observation[action].reshape(-1)[observation])
+        uniform = np.full(self.ddn.state_shape, 1.0 / self.ddn.n_states)
         try:
             return planner.update(belief, action, observation, p_estimate=p_hat, rng=rng), False
         except ImpossibleEvidence:
-            uniform = np.full(self.ddn.state_shape, 1.0 / self.ddn.n_states)
             return planner.update(uniform, action, observation, rng=rng), True
+        except BudgetExhausted as exc:  # so unlikely under the belief that the cap was hit: reset, and pay
+            up = planner.update(uniform, action, observation, rng=rng)
+            spent = exc.stats if isinstance(exc.stats, SamplingStats) else SamplingStats()
+            return replace(up, stats=spent + up.stats, queries=up.queries + spent.queries), True
 
 
 def make_agent(
