@@ -130,11 +130,13 @@ def test_impossible_evidence_fast():
     assert time.perf_counter() - t0 < 1.0
 
 
-def test_budget_exhausted_when_p_unknown(monkeypatch):
-    monkeypatch.setattr(ex, "DENSE_LIMIT", 0)  # as for a big network: P(e) is not known exactly
-    t0 = time.perf_counter()
-    with pytest.raises(BudgetExhausted) as info:
+def test_budget_exhausted_without_a_dense_kernel(monkeypatch):
+    monkeypatch.setattr(ex, "DENSE_LIMIT", 0)  # as for a big network: P(e) by contraction, no kernel
+    with pytest.raises(ImpossibleEvidence):  # P(e) = 0 is known at once, no draw is made
         rejection_sample(_sensor_net(), [1.0, 0.0], 0, 1, accepted=10, rng=0, max_queries=200_000)
+    t0 = time.perf_counter()
+    with pytest.raises(BudgetExhausted) as info:  # P(e) ~ 1e-12: the cap stops it
+        rejection_sample(_sensor_net(), [1.0 - 1e-12, 1e-12], 0, 1, accepted=10, rng=0, max_queries=200_000)
     assert time.perf_counter() - t0 < 1.0
     assert info.value.stats.queries == 200_000 and info.value.stats.accepted == 0
     assert info.value.samples.shape == (0, 1)

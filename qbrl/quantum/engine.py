@@ -104,8 +104,13 @@ class _Run:
 
 
 def _check_possible(q: BeliefQuery) -> None:
-    """Structure (a zero CPT column) plus, where dense, one dot product; no inference."""
-    if structurally_impossible(q.ddn, q.action, q.ddn.observation_values(q.observation)) or q.p_dense == 0.0:
+    """Structure (a zero CPT column) plus, where dense, one dot product; on a network without a
+    dense kernel one contraction (the classical samplers refuse impossible evidence the same way,
+    so neither pays max_queries for an observation its belief rules out)."""
+    p = q.p_dense
+    if p is None:
+        p = q.exact_p_evidence()
+    if structurally_impossible(q.ddn, q.action, q.ddn.observation_values(q.observation)) or p == 0.0:
         raise impossible_evidence(q.ddn, q.action, q.observation, "; no circuit was run")
 
 
