@@ -32,7 +32,9 @@ def test_json_contract(quick):
     doc = json.loads((quick / "advantage.json").read_text())
     assert set(doc) >= {"rows", "law", "verdict", "statistics", "reward_tests"}
     assert set(doc["law"]) >= {"slope", "slope_sem"}
-    assert doc["reward_tests"]["method"] == "holm"
+    assert doc["reward_tests"]["method"] == "holm" and "t_test_holm" in doc["reward_tests"]
+    inv = doc["sweep"]["invocations"]
+    assert inv[-1]["runs_done"] == doc["sweep"]["runs_done_now"] and doc["sweep"]["wall_s_all"] >= doc["sweep"]["wall_s"]
     rows = doc["rows"]
     assert [(r["problem"], r["backend"]) for r in rows] == [("tiger", "ideal"), (SMALL, "ideal"), (SMALL, "aer")]
     for r in rows:

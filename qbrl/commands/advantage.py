@@ -142,6 +142,7 @@ def run(args: argparse.Namespace) -> int:
     res = execute_sweep(sweep, csv_path, name="qbrl advantage", scheduler=args.scheduler, workers=args.workers,
                         resume=args.resume, progress=args.progress)
     wall = time.perf_counter() - t0
+    invocations = _log_invocation(out / "sweep_log.jsonl", wall=wall, done=res.done, skipped=res.skipped)
     data = adv.series(sweep_rows(read_rows(res.path), sweep))
     rows = [adv.row_of(s, p, data, info=infos[p]) for p in s.problems]
     rows += [adv.row_of(s, p, data, info=infos[p], aer=True) for p in s.aer_problems]
@@ -159,7 +160,8 @@ def run(args: argparse.Namespace) -> int:
                      "aer_problems": list(s.aer_problems), "aer_runs": s.aer_runs, "aer_steps": s.aer_steps,
                      "aer_backend": s.aer_backend},
         "sweep": {"configurations": len(sweep.configs), "runs_total": res.total, "runs_done_now": res.done,
-                  "runs_skipped": res.skipped, "wall_s": wall, "run_wall_s": walls},
+                  "runs_skipped": res.skipped, "wall_s": wall, "run_wall_s": walls,
+                  "invocations": invocations, "wall_s_all": sum(i["wall_s"] for i in invocations)},
         "machine": {"python": platform.python_version(), "machine": platform.machine(),
                     "processor": platform.processor(), "cpus": __import__("os").cpu_count()},
     }
@@ -175,6 +177,15 @@ def run(args: argparse.Namespace) -> int:
         print(f"sweep: {res.done} runs now, {res.skipped} resumed, {wall:.1f} s wall")
         print(f"wrote {out / 'advantage.json'}, {out / 'advantage.md'}, {res.path} and {len(written)} figures")
     return 0
+
+
+def _log_invocation(path: Path, *, wall: float, done: int, skipped: int) -> list[dict]:
+    """Append this invocation's sweep wall to ``sweep_log.jsonl`` beside the CSV (a resumed map
+    keeps the walls of the runs that did the work) and return every invocation logged."""
+    entry = {"finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "wall_s": wall, "runs_done": done, "runs_resumed": skipped}
+    with open(path, "a", encoding="utf-8") as f:
+        f.write(json.dumps(entry) + "\n")
+    return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
 
 
 def _walls(runs_path: Path, sweep) -> dict[str, float]:

@@ -57,13 +57,21 @@ def _difference(values: np.ndarray, e: Estimate) -> dict:
     until the map corrects for multiple tests (:func:`correct_rewards`), ``significant`` False."""
     test = paired_test([float(v) for v in values])
     return {"mean": _num(e), "sem": _sem(e), "p_value": test["p_value"], "test": "sign-flip permutation (exact)",
-            "significant": False}
+            "p_t": test["p_t"], "significant": False}
 
 
 def correct_rewards(rows: list[dict], *, alpha: float = 0.05) -> dict:
-    """Holm's correction over every reward difference of the map (all rows, all comparisons):
-    sets each entry's ``significant`` and ``p_adjusted``; returns the summary."""
+    """Holm's correction over every reward difference of the map (all rows, all comparisons) of
+    the exact sign-flip test: sets each entry's ``significant`` and ``p_adjusted``; returns the
+    summary, with the smallest p the sign-flip test can give at the map's run counts (2 / 2^n)
+    and, for comparison, Holm over the t-test's p (which assumes normal differences)."""
     out = correct_reward_differences(rows, alpha=alpha, method="holm")
+    t_rows = [{**r, "reward_difference": {k: {**d, "p_value": d.get("p_t")} for k, d in r["reward_difference"].items()}}
+              for r in rows]
+    t_out = correct_reward_differences(t_rows, alpha=alpha, method="holm")
+    out["t_test_holm"] = {"tests": t_out["tests"], "significant": t_out["significant"]}
+    runs = sorted({int(r["runs"]) for r in rows})
+    out["smallest_sign_flip_p"] = {str(n): 2.0 / 2 ** n for n in runs}
     keyed = {(e["problem"], e.get("backend"), e["comparison"]): e for e in out["significant"]}
     entries = [(r, k, d) for r in rows for k, d in r["reward_difference"].items()]
     adjusted = adjusted_pvalues([d.get("p_value") for _, _, d in entries], method="holm")
@@ -96,7 +104,9 @@ def verdict_of(samples: int, get: dict, qexp) -> dict:
     samples protocol (the weighted samplers stop at ESS >= l, which favours them slightly:
     heavy-tailed weights reach the target at lucky moments); ``cost_fixed_budget[estimator]`` =
     queries per effective sample of the budget protocol's fixed ceil(l / P̂) draws per update, Σ
-    over a run (no stop rule). The verdict uses ``cost``, the cheaper classical figure.
+    over a run (no stop rule; note that these agents plan their own trees and walk their own
+    belief trajectories, so the two protocols meet different P(o | b, a)). The verdict uses
+    ``cost``.
     """
     per: dict[str, dict[str, np.ndarray | None]] = {}
     for kind, name in CLASSICAL.items():
