@@ -249,8 +249,9 @@ def markdown(rows: list[dict], law: dict) -> str:
     if law.get("slope") is not None:
         lines.append(f"Law (ideal rows, exponential search): log ratio = {law['intercept']:.2f} ± {law['intercept_sem']:.2f} "
                      f"+ ({law['slope']:.3f} ± {law['slope_sem']:.3f}) · log Ω_eff over {law['points']} rows "
-                     f"(χ²/dof {law['chi2_dof']:.2f}); with the slope fixed at 1/2: ratio = √Ω_eff / "
-                     f"{law['overhead']:.2f} ± {law['overhead_sem']:.2f}.")
+                     f"(χ²/dof {law['chi2_dof']:.2f}: one power law is rejected, see statistics in the JSON); with "
+                     f"the slope fixed at 1/2: ratio = √Ω_eff / {law['overhead']:.2f} ± {law['overhead_sem']:.2f} "
+                     f"(its own χ²/dof {law['half_chi2_dof']:.1f}).")
     lines.append("")
     lines.append("Cost ratios: the classical rejection agent's belief-update queries per accepted sample over the "
                  "quantum agent's (every Grover iteration paid), mean ± s.e.m. over runs, paired by run; vs "

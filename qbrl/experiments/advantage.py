@@ -393,14 +393,15 @@ def fit_law(rows: Sequence[dict], *, schedule: str = "exponential") -> dict:
     Returns ``{"slope", "slope_sem", "intercept", "intercept_sem", "points", "chi2_dof",
     "overhead", "overhead_sem", "schedule", "x"}``: ``overhead`` is the constant of the √ law
     (slope fixed at 1/2: ratio = sqrt(omega_eff) / overhead). Standard errors are scaled by
-    sqrt(χ²/dof) when that exceeds 1 (scatter beyond the error bars). Rows whose ratio has no
+    sqrt(χ²/dof) when that exceeds 1 (scatter beyond the error bars), the √ law's by its own
+    χ²/dof (``half_chi2_dof``). Rows whose ratio has no
     s.e.m. get the median relative error of the others.
     """
     pts = [(r["omega_eff"], r["cost_ratio"][schedule], r["cost_ratio_sem"][schedule]) for r in rows
            if r["backend"] == "ideal" and r["cost_ratio"].get(schedule) and r["omega_eff"] > 1.0]
     out = {"schedule": schedule, "x": "omega_eff = (c_l/q_l)^2", "points": len(pts), "slope": None,
            "slope_sem": None, "intercept": None, "intercept_sem": None, "chi2_dof": None,
-           "overhead": None, "overhead_sem": None}
+           "overhead": None, "overhead_sem": None, "half_chi2_dof": None}
     if len(pts) < 3:
         return out
     x = np.log([p[0] for p in pts])
@@ -418,10 +419,12 @@ def fit_law(rows: Sequence[dict], *, schedule: str = "exponential") -> dict:
     chi2 = float(np.sum(w * res**2) / dof) if dof > 0 else float("nan")
     scale = math.sqrt(max(chi2, 1.0)) if math.isfinite(chi2) else 1.0
     a_half = float(np.sum(w * (y - 0.5 * x)) / np.sum(w))  # intercept with the slope fixed at 1/2
-    a_sem = scale / math.sqrt(float(np.sum(w)))
+    chi2_half = float(np.sum(w * (y - 0.5 * x - a_half) ** 2) / (len(pts) - 1))
+    a_sem = math.sqrt(max(chi2_half, 1.0)) / math.sqrt(float(np.sum(w)))  # scaled by its own χ², not the free fit's
     out.update(slope=float(beta[1]), slope_sem=float(math.sqrt(cov[1, 1]) * scale), intercept=float(beta[0]),
                intercept_sem=float(math.sqrt(cov[0, 0]) * scale), chi2_dof=chi2,
-               overhead=float(math.exp(-a_half)), overhead_sem=float(math.exp(-a_half) * a_sem))
+               overhead=float(math.exp(-a_half)), overhead_sem=float(math.exp(-a_half) * a_sem),
+               half_chi2_dof=chi2_half)
     return out
 
 
