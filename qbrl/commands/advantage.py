@@ -1,11 +1,13 @@
 """``qbrl advantage`` (also ``scripts/advantage_map.py``): where quantum rejection sampling pays.
 
-For each problem of the suites (``--suite``: ``bundled``, ``size``, ``mixing``, ``noise``,
-``ring``, ``random``, ``all``, ``quick``, or problems themselves: bundled names, ``.pomdp`` paths,
-``search:``/``random:`` specs), one sweep on common seeds measures the real cost ratio of the
-quantum agent per schedule against classical rejection sampling, the ratio against likelihood
-weighting (queries per effective sample), c_l/q_l and the final reward at equal query budget
-(:mod:`qbrl.experiments.advantage` says exactly what). ``--aer-problems`` re-runs the quantum
+For each problem of the suites (``--suite``: ``bundled``, ``size``, ``size-noisy``, ``mixing``,
+``noise``, ``ring``, ``random``, ``hard``, ``sparse``, ``all``, ``quick``, or problems themselves:
+bundled names, ``.pomdp`` paths, family specs), one sweep on common seeds measures every
+estimator's cost (rejection, likelihood weighting, the evidence-aware proposal, the exact filter,
+the quantum sampler) in queries, evaluations and CX, the verdict against the best classical
+estimator, the real cost ratio of the quantum agent per schedule against classical rejection,
+c_l/q_l and the final reward at equal query budget (:mod:`qbrl.experiments.advantage` and
+:mod:`qbrl.experiments.verdict` say exactly what). ``--aer-problems`` re-runs the quantum
 agents of some problems on Aer (real circuits) for fewer runs and steps; ``--backend aer`` puts
 every quantum agent on Aer.
 
@@ -23,7 +25,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-HELP = "map where the quantum belief update pays: cost ratios vs classical and weighted sampling, per problem"
+HELP = ("map where the quantum belief update pays: every estimator's cost and the verdict against the best "
+        "classical one, per problem")
 
 __all__ = ["HELP", "add_arguments", "run", "main", "settings", "on_interrupt"]
 
@@ -43,7 +46,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true", help="the small CI version (5 problems, 2 runs x 3 steps, "
                    "one Aer row); well under 2 minutes")
     p.add_argument("--suite", default=None,
-                   help="comma-separated suites (bundled, size, mixing, noise, ring, random, all, quick) and/or "
+                   help="comma-separated suites (bundled, size, size-noisy, mixing, noise, ring, random, hard, sparse, "
+                        "all, quick) and/or "
                         "problems (names, .pomdp paths, search:/random: specs); default all (quick: quick). "
                         "Separate with ';' when a spec contains commas")
     p.add_argument("--backend", default="ideal", choices=("ideal", "aer", "aer-mps"),
