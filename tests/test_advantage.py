@@ -174,3 +174,17 @@ def test_big_problems_run_fewer_runs():
     runs = {c.problem: c.runs for c in sweep.configs}
     assert runs == {"tiger": None, "search:bits=9,noise=0.01,mix=1.0": 3}
     assert len({c.hash() for c in sweep.configs}) == len(sweep.configs)
+
+
+def test_verdict_rule_and_held_out_rows(quick):
+    from qbrl.experiments.verdict import _interval_verdict
+
+    assert _interval_verdict(np.array([2.1, 2.3, 1.9, 2.2]))[0] == "quantum wins"
+    assert _interval_verdict(np.array([0.2, 0.25, 0.3]))[0] == "quantum loses"
+    word, iv = _interval_verdict(np.array([0.5, 1.6, 1.1]))
+    assert word == "tie" and iv["dof"] == 2 and iv["low"] < 1 < iv["high"]
+    assert adv.held_out("static:bits=4,read=3") and adv.held_out("x/y.POMDP") and not adv.held_out("search:bits=3")
+    doc = json.loads((quick / "advantage.json").read_text())
+    fitted = [r for r in doc["rows"] if r["backend"] == "ideal" and not adv.held_out(r["problem"])
+              and r["omega_eff"] > 1 and r["cost_ratio"]["exponential"]]
+    assert doc["law"]["points"] == len(fitted)  # the held-out rows are predicted, never fitted
