@@ -278,8 +278,8 @@ class QuantumRejection:
                 p_estimates=None, gen=None, max_queries=10**7, states=None) -> BeliefBatch:
         if node.size == 0:
             return _empty(ddn, self.name)
-        from ..quantum import BeliefQuery, sample_many
-        from ..quantum.engine import executed_cx
+        from ..compile import Resources
+        from ..quantum import BeliefQuery, executed_resources, sample_many
 
         t0 = time.perf_counter()
         q, S = node.size, ddn.n_states
@@ -292,30 +292,17 @@ class QuantumRejection:
         results = sample_many(queries, schedule=self.schedule, backend=self.executor, rng=gen, max_queries=max_queries)
         counts = np.zeros((q, S), dtype=np.int64)
         spent = np.zeros(q, dtype=np.int64)
-        hist: dict[tuple[int, int], dict[int, int]] = {}
         for i, (x, st) in enumerate(results):
             if x.shape[0]:
                 counts[i] = np.bincount(np.ravel_multi_index(tuple(np.asarray(x, dtype=np.int64).T), ddn.state_shape),
                                         minlength=S)
             spent[i] = st.queries
-            h = hist.setdefault((int(action[i]), int(observation[i])), {})
-            for k, c in st.k_histogram:
-                h[k] = h.get(k, 0) + c
+        # Σ over shots of resources(B·G^k) per query, composed (no circuit built); the batch's gates sum them
         cache = getattr(self.executor, "cache", None)
-        parts = tuple(replace(r.stats, cx=executed_cx(queries[i], r.stats.k_histogram, cache=cache))
-                      for i, r in enumerate(results))
-        return _batch(beliefs, node, counts, spent, parts, self._gates(ddn, hist), t0, self.name)
-
-    def _gates(self, ddn, hist) -> Any:
-        """Σ over templates and k of shots(k) · resources(B·G^k), composed (no circuit built)."""
-        from ..compile import Resources, belief_update_template
-
-        cache = getattr(self.executor, "cache", None)
-        terms = []
-        for (a, o), h in hist.items():
-            tpl = belief_update_template(ddn, a, o, cache=cache)
-            terms.extend((shots, tpl.amplified_resources(k)) for k, shots in sorted(h.items()))
-        return Resources.weighted_sum(terms)
+        gates = [executed_resources(qr, r.stats, cache=cache) for qr, r in zip(queries, results)]
+        parts = tuple(replace(r.stats, cx=g.cx) for r, g in zip(results, gates))
+        return _batch(beliefs, node, counts, spent, parts, Resources.weighted_sum((1, g) for g in gates), t0,
+                      self.name)
 
     def describe(self) -> dict:
         return {"belief": self.name, "backend": getattr(self.executor, "label", type(self.executor).__name__),

@@ -8,10 +8,6 @@ Grover power k of every attempt (:mod:`qbrl.quantum.schedules`); costs are recor
 
 from __future__ import annotations
 
-from typing import Any
-
-from ..compile import CompileCache, Resources, belief_update_template
-from ..stats import SamplingStats
 from .aer import AerExecutor
 from .backends import (
     Executor,
@@ -31,6 +27,7 @@ from .engine import (
     sample_many,
 )
 from .noise import NoiseCalibration, NoiseSpec, calibrate, noisy_backend, total_variation
+from .queries import executed_resources
 from .schedules import Exponential, Fixed, NoiseAware, Optimal, Schedule, Warm, make_schedule
 
 __all__ = [
@@ -65,15 +62,3 @@ __all__ = [
     "sample_many",
     "total_variation",
 ]
-
-
-def executed_resources(query: BeliefQuery, stats: SamplingStats, *, target: Any = None, opt: int = 1,
-                       cache: CompileCache | None = None) -> Resources:
-    """Gates executed by ``stats``' shots: Σ_k shots(k) · resources(B·G^k) in the given basis.
-
-    Composed from the template's per-piece profiles (no circuit is built to be counted). For the
-    ideal backend this is what the same shots cost on circuits (nothing was executed).
-    """
-    tpl = belief_update_template(query.ddn, query.action, query.observation, cache=cache)
-    return Resources.weighted_sum((shots, tpl.amplified_resources(k, target=target, opt=opt))
-                                  for k, shots in stats.k_histogram)

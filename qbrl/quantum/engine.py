@@ -38,7 +38,6 @@ from typing import Any
 
 import numpy as np
 
-from ..compile import belief_update_template
 from ..errors import BudgetExhausted
 from ..exact import impossible_evidence
 from ..guards import check_expected_queries
@@ -48,7 +47,7 @@ from ..sampling import DEFAULT_MAX_QUERIES, structurally_impossible
 from ..stats import SamplingStats
 from .backends import Group, make_executor
 from .costs import acceptance_probability, cost_limit
-from .queries import BeliefQuery, CallInfo, QueryResult, SampleBatch
+from .queries import BeliefQuery, CallInfo, QueryResult, SampleBatch, executed_resources
 from .schedules import make_schedule
 
 __all__ = ["BeliefQuery", "CallInfo", "QueryResult", "SampleBatch", "sample_many", "rejection_sample",
@@ -428,18 +427,7 @@ def rejection_sample(
     [(samples, stats)] = sample_many(
         [q], schedule=schedule, backend=backend, rng=rng, max_queries=max_queries, **options
     )
-    cx = executed_cx(q, stats.k_histogram, target=options.get("target", getattr(backend, "target", None)),
-                     opt=options.get("opt", getattr(backend, "opt", 1)),
-                     cache=options.get("cache", getattr(backend, "cache", None)))
-    return samples, replace(stats, cx=cx)
-
-
-def executed_cx(query: BeliefQuery, k_histogram, *, target: Any = None, opt: int = 1, cache: Any = None) -> int:
-    """Two-qubit gates executed by these shots: Σ_k shots(k) · CX(transpiled B·G^k), composed from
-    the template's piece profiles (no circuit is built to be counted). For the ideal backend: what
-    the same shots cost on circuits."""
-    hist = k_histogram.items() if isinstance(k_histogram, dict) else k_histogram
-    if not hist:
-        return 0
-    tpl = belief_update_template(query.ddn, query.action, query.observation, cache=cache)
-    return int(sum(c * tpl.amplified_resources(int(k), target=target, opt=opt).cx for k, c in hist))
+    gates = executed_resources(q, stats, target=options.get("target", getattr(backend, "target", None)),
+                               opt=options.get("opt", getattr(backend, "opt", 1)),
+                               cache=options.get("cache", getattr(backend, "cache", None)))
+    return samples, replace(stats, cx=gates.cx)

@@ -10,12 +10,13 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..compile import CompileCache, Resources, belief_update_template
 from ..exact import dense_evidence_probability, evidence_probability
 from ..model import DynamicDecisionNetwork
 from ..sampling import check_stop_rule
 from ..stats import SamplingStats
 
-__all__ = ["BeliefQuery", "CallInfo", "QueryResult", "SampleBatch"]
+__all__ = ["BeliefQuery", "CallInfo", "QueryResult", "SampleBatch", "executed_resources"]
 
 _UNSET = object()
 
@@ -116,3 +117,17 @@ class SampleBatch(Sequence):
     def stats(self) -> SamplingStats:
         """All queries' stats together."""
         return SamplingStats.total([r.stats for r in self.results])
+
+
+def executed_resources(query: BeliefQuery, stats: SamplingStats, *, target: Any = None, opt: int = 1,
+                       cache: CompileCache | None = None) -> Resources:
+    """Gates executed by ``stats``' shots: Σ_k shots(k) · resources(B·G^k) in the given basis.
+
+    Composed from the template's per-piece profiles (no circuit is built to be counted). For the
+    ideal backend this is what the same shots cost on circuits (nothing was executed).
+    """
+    if not stats.k_histogram:
+        return Resources()
+    tpl = belief_update_template(query.ddn, query.action, query.observation, cache=cache)
+    return Resources.weighted_sum((shots, tpl.amplified_resources(k, target=target, opt=opt))
+                                  for k, shots in stats.k_histogram)
