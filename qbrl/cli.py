@@ -33,6 +33,7 @@ COMMANDS: dict[str, str] = {
     "compare": "compare",
     "reproduce": "reproduce",
     "advantage": "advantage",
+    "problems": "problems",
 }
 
 DESCRIPTION = ("qbrl: POMDPs as dynamic decision networks, planned with quantum rejection sampling on "

@@ -10,7 +10,7 @@ Agents timed (median seconds per decision over repetitions, each with its own se
   ``ideal`` backend (exact law, no circuits; gates counted from the compiled templates) / on
   Qiskit Aer (real circuits, one simulator call per round).
 
-Per problem (``--problems``, default tiger, robot, ``../shared/problems/4x3.95.POMDP`` and an
+Per problem (``--problems``, default tiger, robot, the shipped ``4x3.95`` and an
 observation-rich random network), every agent gets a freshly loaded network, so
 ``first_decision_s`` includes compiling every template the decision uses; then ``--warm``
 decisions (other seeds) compile what later decisions touch, and the median of the timed
@@ -41,7 +41,7 @@ from qbrl.planning import LookaheadPlanner
 
 PAPER_TIGER_S = 0.25
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_PROBLEMS = ("tiger", "robot", str(ROOT.parent / "shared" / "problems" / "4x3.95.POMDP"),
+DEFAULT_PROBLEMS = ("tiger", "robot", "4x3.95",
                     "random:states=6,obs=6,max_parents=2,concentration=0.1")
 AGENTS = ("classical", "quantum_ideal", "quantum_aer")
 

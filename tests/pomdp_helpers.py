@@ -5,21 +5,18 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 import qbrl.exact as ex
 from qbrl.model import DynamicDecisionNetwork
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "problems"
+SHIPPED = Path(__file__).resolve().parents[1] / "qbrl" / "problems" / "data"  # the package's own files
 DATA = Path(__file__).resolve().parent / "data" / "pomdp"
 
 
 def shipped_files() -> list[Path]:
-    """The Cassandra files of ``../shared/problems`` (skips the test when the folder is absent)."""
-    files = sorted(p for p in SHARED.glob("*") if p.suffix.lower() == ".pomdp") if SHARED.is_dir() else []
-    if not files:
-        pytest.skip("no Cassandra files in ../shared/problems (relative to the repository root; "
-                    "CI keeps the shared problem files there)")
+    """The Cassandra files shipped in ``qbrl/problems/data`` (always present in the repository)."""
+    files = sorted(p for p in SHIPPED.glob("*") if p.suffix.lower() == ".pomdp")
+    assert files, f"no Cassandra files in {SHIPPED}"
     return files
 
 

@@ -13,7 +13,7 @@ from qbrl.exact import belief_update, expected_reward, observation_probabilities
 from qbrl.planning import LookaheadPlanner, PlanTotals, tree_factors
 from qbrl.planning import planner as planner_mod
 
-PROBLEMS_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "problems"
+PROBLEMS_DIR = Path(__file__).resolve().parents[1] / "qbrl" / "problems" / "data"
 
 # Exact H-step lookahead values of the textbook tiger at b = (0.5, 0.5) (shared/reference/ANCHORS.md).
 TEXTBOOK_VALUES = {1: -1.0, 2: -1.95, 3: 2.31, 4: 1.80, 5: 2.76, 6: 4.43}
@@ -67,8 +67,6 @@ def test_textbook_tiger_values(horizon):
 
 def test_textbook_tiger_file_matches():
     path = PROBLEMS_DIR / "tiger.95.POMDP"
-    if not path.exists():
-        pytest.skip(f"{path.name} not in ../shared/problems (relative to the repository root)")
     ddn = qbrl.load(path)
     for horizon, value in TEXTBOOK_VALUES.items():
         rec = LookaheadPlanner(ddn, horizon).plan(ddn.initial_belief())

@@ -10,12 +10,12 @@ from pathlib import Path
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from pomdp_helpers import DATA, SHARED
+from pomdp_helpers import DATA, shipped_files
 
 from qbrl import DynamicDecisionNetwork, ParseError
 from qbrl.problems.pomdp import load_pomdp
 
-SOURCES = sorted(p for p in SHARED.glob("*") if p.suffix.lower() == ".pomdp") if SHARED.is_dir() else []
+SOURCES = shipped_files()
 SOURCES += sorted(DATA.glob("*.pomdp"))  # the hand-written files too (always present)
 TEXTS = [p.read_bytes() for p in SOURCES]
 # bytes that matter to the grammar, plus a few that do not belong in a text file

@@ -1,4 +1,4 @@
-"""The Cassandra files of ../shared/problems: every one loads, matches its preamble, round-trips;
+"""The Cassandra files shipped in qbrl/problems/data: every one loads, matches its preamble, round-trips;
 tiger.95 is the textbook tiger (CPTs to 1e-12)."""
 
 from __future__ import annotations
@@ -96,15 +96,15 @@ def test_renormalised_rows_and_rewards_of_1d_4x3_network():
     assert n.variables["reward"].values == (-40.0, -20.0, 0.0, 20.0, 40.000004, 60.0, 80.0)
 
 
-@pytest.mark.parametrize("index", range(5))
-def test_each_file_writes_and_reloads_to_the_same_network(index, tmp_path):
-    files = shipped_files()
-    if index >= len(files):
-        pytest.skip("fewer shipped files")
-    d = load_pomdp(files[index])
+@pytest.mark.parametrize("path", shipped_files(), ids=lambda p: p.name)
+def test_each_file_writes_and_reloads_to_the_same_network(path, tmp_path):
+    d = load_pomdp(path)
     out = tmp_path / "again.pomdp"
     qbrl.problems.write_pomdp(d, out)
     again = qbrl.load(out)
     assert_same_network(d, again)
     assert_same_updates(d, again)
-    assert parse_pomdp(format_pomdp(again), name=d.name).cpt("reward").tobytes() == d.cpt("reward").tobytes()
+    # the written form is a fixed point: writing the re-read network gives it back bit for bit (the
+    # first pass may move a reward probability by one ulp: hallway's rewards on s' are re-summed)
+    assert parse_pomdp(format_pomdp(again), name=d.name).cpt("reward").tobytes() == again.cpt("reward").tobytes()
+    np.testing.assert_allclose(again.cpt("reward"), d.cpt("reward"), rtol=0, atol=1e-15)

@@ -18,6 +18,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
+from ..problems.bundled import bundled_file
 from .advantage_stats import (
     adjusted_pvalues,
     bootstrap_slope,
@@ -138,11 +139,16 @@ def verdict_of(samples: int, get: dict, qexp) -> dict:
     }
 
 
+def is_file(problem: str) -> bool:
+    """A problem read from a file: a ``.pomdp``/``.pomdpx`` path or a shipped file's name."""
+    return problem.lower().endswith((".pomdp", ".pomdpx")) or bundled_file(problem) is not None
+
+
 def held_out(problem: str) -> bool:
     """Rows the law is not fitted on, so that it predicts them out of sample: the flat sparse
-    POMDPs, Cassandra files and the families built against the classical baselines."""
-    return (problem.startswith(("sparse:", "static:", "parity:", "needle:"))
-            or problem.lower().endswith((".pomdp", ".pomdpx")))
+    POMDPs, problem files (by path or shipped name) and the families built against the classical
+    baselines."""
+    return problem.startswith(("sparse:", "static:", "parity:", "needle:")) or is_file(problem)
 
 
 def statistics(rows: Sequence[dict], *, schedule: str = "exponential", seed: int = 0) -> dict:
@@ -168,7 +174,7 @@ def verdict_summary(rows: Sequence[dict]) -> dict:
     out: dict[str, dict] = {}
     for r in rows:
         p = r["problem"]
-        fam = p.split(":")[0] if ":" in p else ("file" if p.lower().endswith((".pomdp", ".pomdpx")) else "bundled")
+        fam = p.split(":")[0] if ":" in p else ("file" if is_file(p) else "bundled")
         if r["backend"] != "ideal":
             fam += " (aer)"
         f = out.setdefault(fam, {"rows": 0, "queries": {}, "operations": {}, "best_queries": {}, "best_operations": {},

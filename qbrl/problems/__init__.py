@@ -1,11 +1,15 @@
 """Problems: the paper's bundled networks and :func:`load` for names, files and generators.
 
 ``load(spec)`` accepts
-- a bundled name: ``"tiger"``, ``"robot"``, ``"gridworld"`` (a bundled name wins over a file of
-  that name in the current folder; write ``./tiger`` for the file);
-- a path to a Cassandra POMDP file, read by :mod:`qbrl.problems.pomdp`: any existing file is
-  parsed by its content whatever its name (a :class:`qbrl.ParseError` if it is not one), and a
-  missing path ending in ``.pomdp`` is a ``FileNotFoundError``;
+- a bundled name: the paper's ``"tiger"``, ``"robot"``, ``"gridworld"``, or a shipped problem file
+  by its name without suffix (``"4x3.95"``, ``"hallway"``, ``"tiger-appl"``, ``"rocksample-7-8"``;
+  ``qbrl problems`` lists them with their sources, :mod:`qbrl.problems.bundled`). A bundled name
+  wins over a file of that name in the current folder; write ``./tiger`` for the file;
+- a path to a problem file, read by its content whatever its name: POMDPX (an XML document whose
+  root is ``<pomdpx>``, :mod:`qbrl.problems.pomdpx`), else a Cassandra POMDP file
+  (:mod:`qbrl.problems.pomdp`; a :class:`qbrl.ParseError` if it is not one); a BIF/XMLBIF
+  Bayesian network is refused with a pointer to :mod:`qbrl.bn`. A missing path ending in
+  ``.pomdp``, ``.pomdpx`` or ``.bif`` is a ``FileNotFoundError``;
 - a spec ``"<family>:key=value,..."`` of a generated family, one of :data:`FAMILIES`:
   ``"random:states=N,obs=K,max_parents=M,seed=S"`` for a random sparse factored network
   (:mod:`qbrl.problems.random_ddn`), ``"search:bits=K,noise=E,mix=M"`` for a search problem
@@ -24,10 +28,11 @@ from collections.abc import Callable
 
 from ..model import DynamicDecisionNetwork
 from . import hard, random_ddn, search, synthetic
+from .bundled import bundled_file, bundled_files, file_kind, sniff
 from .paper import gridworld, robot, tiger
 from .search import search_problem, search_spec
 
-__all__ = ["load", "BUNDLED", "FAMILIES", "tiger", "robot", "gridworld", "search_problem", "search_spec",
+__all__ = ["load", "BUNDLED", "FAMILIES", "bundled_files", "tiger", "robot", "gridworld", "search_problem", "search_spec",
            "write_pomdp"]
 
 BUNDLED: dict[str, Callable[[], DynamicDecisionNetwork]] = {
@@ -69,16 +74,34 @@ def load(spec: str | os.PathLike) -> DynamicDecisionNetwork:
     family, colon, _ = text.partition(":")
     if colon and family in FAMILIES:
         return FAMILIES[family](text)
+    shipped = bundled_file(text)
+    if shipped is not None and os.sep not in text:
+        return _load_file(shipped.path, shipped.kind, label=repr(text))
     if os.path.isdir(text):
         raise IsADirectoryError(21, "is a folder, not a problem file", text)
-    if os.path.exists(text) or text.lower().endswith(".pomdp"):
-        from .pomdp import load_pomdp
-
-        return load_pomdp(text)
+    if os.path.exists(text):
+        return _load_file(text, sniff(text))
+    if file_kind(text) is not None:
+        raise FileNotFoundError(2, "no such file (and no bundled problem of that name; see `qbrl problems`)", text)
     raise ValueError(
-        f"unknown problem {text!r}: give one of {sorted(BUNDLED)}, a path to a .pomdp file, "
-        f"or a spec of a family in {sorted(FAMILIES)}: {_SPEC_FORMATS}"
+        f"unknown problem {text!r}: give a bundled name (one of {sorted(BUNDLED)} or a shipped file: "
+        f"{', '.join(n for n, f in bundled_files().items() if f.kind != 'bif')}), a path to a .pomdp or "
+        f".pomdpx file, or a spec of a family in {sorted(FAMILIES)}: {_SPEC_FORMATS}"
     )
+
+
+def _load_file(path: str | os.PathLike, kind: str, *, label: str | None = None) -> DynamicDecisionNetwork:
+    """Read the problem file ``path`` of format ``kind`` (see :func:`qbrl.problems.bundled.sniff`)."""
+    if kind == "pomdpx":
+        from .pomdpx import load_pomdpx
+
+        return load_pomdpx(path)
+    if kind == "bif":
+        raise ValueError(f"{label or os.fspath(path)} is a Bayesian network (BIF), not a POMDP: read it with "
+                         "qbrl.bn.read(...) or query it with `qbrl query`")
+    from .pomdp import load_pomdp
+
+    return load_pomdp(path)
 
 
 def write_pomdp(ddn: DynamicDecisionNetwork, path: str | os.PathLike) -> None:
