@@ -37,7 +37,9 @@ COMMANDS: dict[str, str] = {
 }
 
 DESCRIPTION = ("qbrl: POMDPs as dynamic decision networks, planned with quantum rejection sampling on "
-               "Qiskit circuits (Aer or any SamplerV2). See README.md and docs/ for the full story.")
+               "Qiskit circuits (Aer or any SamplerV2). Start with `qbrl problems` and `qbrl run tiger`; "
+               "`qbrl COMMAND --help` explains each command; the README and docs/ of the source "
+               "repository tell the full story.")
 
 
 def _version() -> str:
@@ -144,6 +146,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status (so tests can call it)."""
     parser = build_parser()
+    if not (sys.argv[1:] if argv is None else argv):  # `qbrl` alone: the commands, not just an error
+        parser.print_help(sys.stderr)
+        print("\nqbrl: error: choose a COMMAND (for example `qbrl problems` or `qbrl run tiger --steps 5`)",
+              file=sys.stderr)
+        return EXIT_USAGE
     args, extras = parser.parse_known_args(argv)
     if extras:
         parser._subcommands[args.command].unknown(extras)  # exits 2 with that subcommand's usage

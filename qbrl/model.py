@@ -381,7 +381,12 @@ class DynamicDecisionNetwork:
             raise ValueError(f"{what} index {int(x)} out of range 0..{n - 1} (labels {list(labels)})")
         if isinstance(x, str):
             if x in labels:
-                return labels.index(x)
+                first = labels.index(x)
+                if x in labels[first + 1:]:
+                    raise ValueError(f"{what} label {x!r} is ambiguous: joint {what}s {first} and "
+                                     f"{labels.index(x, first + 1)} both read {x!r} (a value holds ','); give a "
+                                     f"tuple of per-variable values or the joint index")
+                return first
             if x.isdigit() and int(x) < n:
                 return int(x)
             raise ValueError(f"unknown {what} {x!r}; known: {list(labels)}")

@@ -44,10 +44,12 @@ def _budget(text: str) -> int | str:
 
 def add_common_arguments(p: argparse.ArgumentParser, *, runs: int) -> None:
     """Flags shared by ``qbrl run`` and ``qbrl compare``."""
-    p.add_argument("problem", help="bundled name (tiger, robot, gridworld), .pomdp path, or random: or search: spec")
+    p.add_argument("problem", help="bundled name (tiger, robot, gridworld, or a shipped file: see `qbrl problems`), "
+                   ".pomdp/.pomdpx path, or a family spec such as random:states=6 or search:bits=4")
     p.add_argument("--backend", default="aer", choices=BACKENDS,
-                   help="quantum backend: aer (default; real circuits on Qiskit Aer), ideal (no circuit: the "
-                   "circuits' exact distribution), statevector")
+                   help="quantum backend: aer (default; real circuits on Qiskit Aer), aer-mps (Aer's exact "
+                   "matrix-product-state method, faster on weakly entangled factored networks), ideal (no circuit: "
+                   "the circuits' exact distribution), statevector (Qiskit's reference sampler)")
     p.add_argument("--noise", default=None, metavar="SPEC",
                    help="run the circuits on a noisy Aer simulator: e2=..,e1=..,ro=.. (gate and readout errors), "
                         "a two-qubit error (e1 = e2/10, readout 5*e2), or a fake IBM device name (ibm extra)")

@@ -34,6 +34,9 @@ def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ValueError(f"--seed must be >= 0, got {args.seed}")
     ddn = load(args.problem)
+    if args.actions is not None and not args.actions.strip(",").strip():
+        raise ValueError(f"--actions {args.actions!r} names no action; give labels or indices such as "
+                         f"{','.join(ddn.action_labels[:2])} (or leave --actions out for the first action)")
     actions = [ddn.action_index(a) for a in args.actions.split(",")] if args.actions else [0]
     gen = as_generator(args.seed)
     cols = {c: i for i, c in enumerate(sample_columns(ddn))}

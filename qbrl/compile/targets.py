@@ -68,6 +68,13 @@ def as_target(target: Any = None) -> CompileTarget:
         basis = tuple(str(g).strip() for g in target)
         if not basis or any(not g for g in basis):
             raise ValueError(f"basis gate list must name gates, got {list(target)!r}")
+        from qiskit.circuit.library import get_standard_gate_name_mapping
+
+        known = set(get_standard_gate_name_mapping()) | {"measure", "reset", "delay", "barrier"}
+        unknown = [g for g in basis if g not in known]
+        if unknown:
+            raise ValueError(f"unknown basis gate{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}: "
+                             f"use Qiskit's standard gate names, e.g. {','.join(DEFAULT_BASIS)} or cz,rz,sx,x")
         return CompileTarget(basis, None, "basis " + ",".join(basis))
     if hasattr(target, "target") and hasattr(target, "num_qubits"):
         return CompileTarget(_backend_gates(target), target, str(getattr(target, "name", "backend")))

@@ -148,6 +148,12 @@ class LookaheadPlanner:
                                                                 threads=self.threads)
         belief = self.estimator.name
         self.reward, self.observation, self.belief = reward, observation, belief
+        if budget is not None and budget != "auto":  # before the samples check, which names samples=
+            try:
+                budget = _count(budget, "budget")
+            except ValueError:
+                raise ValueError(f"budget must be a positive int (queries per belief update) or 'auto', "
+                                 f"got {budget!r}") from None
         counts = self._counts(samples)
         sampled = {"reward": reward == "direct", "observation": observation == "direct",
                    "belief": bool(self.estimator.sampled)}

@@ -137,6 +137,8 @@ class _Parser:
                 text, line = tok, self.line()
                 self.i += 1
             else:
+                if tok is not None and (tok[0] in "0123456789." or tok[0] in "+-" and tok[1:2] in tuple("0123456789.")):
+                    self.fail("not a number", line=self.line(), text=tok, expected="a number such as 0.25 or 1e-3")
                 return out
             value = float(text)
             if not math.isfinite(value):

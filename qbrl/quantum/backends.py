@@ -298,6 +298,9 @@ def make_executor(backend: Any = "aer", *, target: Any = None, opt: int = 1, thr
     if isinstance(backend, (IdealExecutor, CircuitExecutor)) or (
             not isinstance(backend, str) and isinstance(backend, Executor)):
         return backend
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
+                                or threads < 1):
+        raise ValueError(f"threads must be a positive int (or None for Aer's choice), got {threads!r}")
     if backend == "ideal":
         return IdealExecutor()
     if backend == "aer":

@@ -176,9 +176,14 @@ def parse_noise(text: str) -> NoiseSpec | str:
     """
     text = text.strip()
     try:
-        return NoiseSpec.device_like(float(text))
+        number = float(text)
     except ValueError:
-        pass
+        number = None
+    if number is not None:  # a number is a two-qubit error, never a device name
+        try:
+            return NoiseSpec.device_like(number)
+        except ValueError as exc:
+            raise ValueError(f"--noise {text!r}: a bare number is a two-qubit error rate; {exc}") from None
     if "=" not in text:
         if not text or not text.replace("_", "").replace("-", "").isalnum():
             raise ValueError(f"--noise {text!r}: give e2=..,e1=..,ro=.., a two-qubit error, or a fake device name")
