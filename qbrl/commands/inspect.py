@@ -13,7 +13,7 @@ HELP = "compile a belief update (B, S_e, S_0, G, B·G^k) and print its gate coun
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("problem", nargs="?", help="bundled name (tiger, robot, gridworld) or .pomdp path; "
+    p.add_argument("problem", nargs="?", help="bundled name (tiger, robot, gridworld, or a shipped file: `qbrl problems`) or .pomdp/.pomdpx path; "
                    "not needed with --write")
     p.add_argument("--action", default="0", help="action label or index (default 0)")
     p.add_argument("--observation", default="0", help="observation label or index (default 0)")

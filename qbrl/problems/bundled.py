@@ -79,6 +79,9 @@ def bundled_files() -> dict[str, BundledFile]:
             continue
         entry = described.get(path.name, {})
         name = path.name[: -len(path.suffix)]
+        if name.lower() in {n.lower() for n in out}:
+            raise RuntimeError(f"two shipped files are both called {name!r} (names ignore the suffix and case): "
+                               f"rename one in {DATA}")
         out[name] = BundledFile(name, kind, path, entry.get("origin", ""), entry.get("terms", ""))
     return out
 
