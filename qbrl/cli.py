@@ -34,6 +34,7 @@ COMMANDS: dict[str, str] = {
     "reproduce": "reproduce",
     "advantage": "advantage",
     "problems": "problems",
+    "query": "query",
 }
 
 DESCRIPTION = ("qbrl: POMDPs as dynamic decision networks, planned with quantum rejection sampling on "
@@ -71,12 +72,44 @@ def _message(exc: BaseException) -> str:
     return text or type(exc).__name__
 
 
+def _one_sigint() -> Callable[[], None] | None:
+    """Make the first Ctrl-C raise KeyboardInterrupt and ignore every later one, so a second Ctrl-C
+    while the first is handled (workers stopped, the note written, the process exiting) cannot
+    print a traceback. Returns what restores the old handler; None (nothing changed) off the main
+    thread or where SIGINT is not at Python's default (ignored in a background job, or an
+    embedding application's own)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    old = signal.getsignal(signal.SIGINT)
+    if old is not signal.default_int_handler:
+        return None
+
+    def first(signum, frame):
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, first)
+    return lambda: signal.signal(signal.SIGINT, old)
+
+
 def guarded(prog: str, fn: Callable[[], int | None], *, on_interrupt: Callable[[], str] | None = None,
-            traceback: bool = False) -> int:
-    """Run ``fn()`` and map its outcome to an exit status (see the module docstring)."""
+            traceback: bool = False, exiting: bool = False) -> int:
+    """Run ``fn()`` and map its outcome to an exit status (see the module docstring). ``exiting``:
+    the process exits with this status (the command line), so after a Ctrl-C the SIGINT handler is
+    left ignoring further ones through the exit; otherwise the caller's handler is put back."""
+    restore = _one_sigint()
     try:
         return int(fn() or 0)
     except KeyboardInterrupt:
+        if restore is not None:
+            import signal
+
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # also when fn raised it itself
+            if exiting:
+                restore = None
         note = ""
         if on_interrupt is not None:
             try:
@@ -101,6 +134,9 @@ def guarded(prog: str, fn: Callable[[], int | None], *, on_interrupt: Callable[[
         print(f"{prog}: internal error: {type(exc).__name__}: {_message(exc)} "
               "(this is a bug in qbrl; rerun with --traceback for details)", file=sys.stderr)
         return 1
+    finally:
+        if restore is not None:
+            restore()
 
 
 class _Parser(argparse.ArgumentParser):
@@ -156,7 +192,8 @@ def main(argv: list[str] | None = None) -> int:
         parser._subcommands[args.command].unknown(extras)  # exits 2 with that subcommand's usage
     note = getattr(args._module, "on_interrupt", None)
     return guarded(f"qbrl {args.command}", lambda: args._run(args),
-                   on_interrupt=(lambda: note(args)) if note else None, traceback=args.traceback)
+                   on_interrupt=(lambda: note(args)) if note else None, traceback=args.traceback,
+                   exiting=argv is None)
 
 
 if __name__ == "__main__":  # pragma: no cover

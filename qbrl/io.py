@@ -18,7 +18,39 @@ from typing import IO
 
 from .errors import OutputError
 
-__all__ = ["atomic_write", "write_text", "write_bytes", "check_output_file", "check_output_dir"]
+__all__ = ["atomic_write", "write_text", "write_bytes", "save_figure", "check_output_file", "check_output_dir",
+           "output_lock", "clean_stale_temps"]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's live process
+        return True
+    return True
+
+
+def clean_stale_temps(target: str | os.PathLike) -> list[Path]:
+    """Remove the temporary files that :func:`atomic_write` left for ``target`` when its process was
+    killed (``.NAME.PID.XXXX.tmp`` whose PID is no longer running); returns what was removed. Files
+    of a live process, and files of other names, are never touched."""
+    t = Path(target)
+    folder = t.parent if str(t.parent) else Path(".")
+    removed = []
+    prefix = f".{t.name}."
+    with contextlib.suppress(OSError):
+        for p in folder.iterdir():
+            n = p.name
+            if not (n.startswith(prefix) and n.endswith(".tmp")):
+                continue
+            pid = n[len(prefix):].split(".", 1)[0]
+            if pid.isdigit() and not _alive(int(pid)):
+                with contextlib.suppress(OSError):
+                    p.unlink()
+                    removed.append(p)
+    return removed
 
 
 @contextlib.contextmanager
@@ -29,7 +61,8 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", *, newline: str | Non
     if mode not in ("w", "wb"):
         raise ValueError(f"atomic_write mode must be 'w' or 'wb', got {mode!r}")
     target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
+    clean_stale_temps(target)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}.", suffix=".tmp", dir=target.parent or ".")
     try:
         kw = {} if "b" in mode else {"newline": newline, "encoding": encoding}
         with os.fdopen(fd, mode, **kw) as fh:
@@ -62,6 +95,15 @@ def write_bytes(path: str | os.PathLike, data: bytes) -> None:
         fh.write(data)
 
 
+def save_figure(fig, path: str | os.PathLike, **savefig_options) -> Path:
+    """Save a Matplotlib figure atomically (the format from the suffix, PNG by default)."""
+    target = Path(path)
+    fmt = savefig_options.pop("format", None) or (target.suffix[1:].lower() or "png")
+    with atomic_write(target, "wb") as fh:
+        fig.savefig(fh, format=fmt, **savefig_options)
+    return target
+
+
 def _writable_dir(d: Path, what: str, flag: str) -> None:
     if not d.exists():
         raise OutputError(f"{flag} {what}: folder {str(d)!r} does not exist")
@@ -79,12 +121,14 @@ def check_output_file(path: str | os.PathLike, *, force: bool = False, flag: str
         raise OutputError(f"{flag}: {str(path)!r} is not a file name")
     if p.is_dir():
         raise OutputError(f"{flag} {str(p)!r} is a folder; give a file name")
-    _writable_dir(p.parent if str(p.parent) else Path("."), str(p), flag)
+    folder = p.parent if str(p.parent) else Path(".")
+    _writable_dir(folder, str(p), flag)
     if p.exists():
         if not force:
             raise OutputError(f"{flag} {str(p)!r} exists; pass --force to replace it")
         if not os.access(p, os.W_OK):
             raise OutputError(f"{flag} {str(p)!r}: no permission to replace it")
+    _probe(folder, p.name, f"{flag} {str(p)!r}")
     return p
 
 
@@ -104,11 +148,70 @@ def check_output_dir(path: str | os.PathLike, *, flag: str = "--out", create: bo
         if not os.access(anc, os.W_OK | os.X_OK):
             raise OutputError(f"{flag} {str(p)!r}: no permission to create it in {str(anc)!r}")
         if not create:
+            _probe(anc, p.name, f"{flag} {str(p)!r}")
             return p
         try:
             p.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise OutputError(f"{flag} {str(p)!r}: cannot create the folder ({exc.strerror})") from None
+            why = "it accepts no new folders" if isinstance(exc, FileNotFoundError) else exc.strerror
+            raise OutputError(f"{flag} {str(p)!r}: cannot create the folder in {str(anc)!r} ({why})") from None
     if not os.access(p, os.W_OK | os.X_OK):
         raise OutputError(f"{flag} {str(p)!r}: no permission to write in it")
+    _probe(p, "qbrl-probe", f"{flag} {str(p)!r}")
     return p
+
+
+def _probe(folder: Path, name: str, what: str) -> None:
+    """Create and remove a temporary file in ``folder``, named as :func:`atomic_write` names its
+    own: permission bits and :func:`os.access` say yes where the real write fails (``/proc``, a
+    read-only mount, root on a network share, a name too long for the temporary file)."""
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{name}.{os.getpid()}.", suffix=".tmp", dir=folder)
+    except OSError as exc:
+        why = "it accepts no new files" if isinstance(exc, FileNotFoundError) else exc.strerror
+        raise OutputError(f"{what}: cannot write a file in {str(folder)!r} ({why})") from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(tmp)
+
+
+@contextlib.contextmanager
+def output_lock(path: str | os.PathLike) -> Iterator[Path]:
+    """Hold an exclusive lock on output ``path`` (a file or a folder) for a command's lifetime:
+    ``.NAME.lock`` beside it, locked with ``flock`` and holding our pid. A second process on the
+    same output gets :class:`qbrl.errors.OutputError` naming the holder's pid; the lock dies with
+    its process (a SIGKILL leaves no stale lock). Without ``fcntl`` (Windows) it does nothing."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not on Linux/macOS
+        yield Path(path)
+        return
+    p = Path(path)
+    lock = p.with_name(f".{p.name}.lock")
+    while True:
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError as exc:
+            raise OutputError(f"cannot lock {str(p)!r}: {exc.strerror} ({str(lock)!r})") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+            os.close(fd)
+            raise OutputError(f"{str(p)!r} is being written by another qbrl process (pid {holder}); wait for it "
+                              "to finish or choose another output") from None
+        try:
+            same = os.fstat(fd).st_ino == os.stat(lock).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)  # the holder removed the file between our open and flock: take the new one
+    try:
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield lock
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(lock)
+        os.close(fd)

@@ -31,6 +31,7 @@ import numpy as np
 
 import qbrl
 from qbrl.experiments.cost_points import METHODS, RUNS_PER_POINT, chain, cost_points
+from qbrl.io import save_figure
 from qbrl.quantum import (
     BeliefQuery,
     cost_limit,
@@ -147,7 +148,7 @@ def draw(points, path: str) -> None:
     axes[1].legend(fontsize=8)
     fig.suptitle("Quantum vs classical rejection sampling, executed on Aer")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 

@@ -30,6 +30,7 @@ from pathlib import Path
 import qbrl
 from qbrl.compile import CompileCache, belief_update_template
 from qbrl.compile.targets import as_target
+from qbrl.io import write_text
 from qbrl.problems.synthetic import sparse_pomdp_text
 
 
@@ -78,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
         out[name] = measure(qbrl.load(name), args.obs_timed)
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / f"sparse{args.states}.pomdp"
-        path.write_text(sparse_pomdp_text(args.states, args.actions, args.observations, seed=1))
+        write_text(path, sparse_pomdp_text(args.states, args.actions, args.observations, seed=1))
         out[f"sparse-{args.states}x{args.actions}x{args.observations}"] = measure(qbrl.load(path), args.obs_timed)
     result = {"problems": out, "python": platform.python_version(), "machine": platform.machine()}
     if args.json:

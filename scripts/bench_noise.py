@@ -69,6 +69,7 @@ import numpy as np
 import qbrl
 from qbrl.compile import belief_update_template
 from qbrl.exact import belief_update
+from qbrl.io import save_figure
 from qbrl.problems.synthetic import evidence_chain
 from qbrl.quantum import (
     BeliefQuery,
@@ -610,7 +611,7 @@ def draw(rows, path: str) -> None:
     for ax in axes:
         ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 

@@ -52,6 +52,7 @@ import numpy as np
 from qbrl.compile import belief_update_template, network_layout, resources, state_preparation
 from qbrl.compile.oracles import wants_ancilla
 from qbrl.exact import observation_probabilities
+from qbrl.io import save_figure, write_text
 from qbrl.problems.random_ddn import random_ddn
 from qbrl.quantum import rejection_sample
 
@@ -168,7 +169,7 @@ def plot(result: dict, path: Path) -> bool:
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return True
 
@@ -215,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
               f"transpile {row['transpile_s']:.2f}s"
               + (f" aer {row['aer_s_per_shot']:.3f} s/shot {row['aer_s_per_update']:.2f} s/update"
                  if row["aer_s_per_update"] is not None else ""), file=sys.stderr, flush=True)
-        (out / "bench_scaling.json").write_text(json.dumps(summary(rows, stops, args, t_start), indent=1))
+        write_text(out / "bench_scaling.json", json.dumps(summary(rows, stops, args, t_start), indent=1))
 
     for m in ms:
         state = {"on": True, "n": args.n_min}
@@ -251,7 +252,7 @@ def main(argv: list[str] | None = None) -> int:
         report(measure_row(args.wide_n, 1, k, args, lambda qubits: qubits <= args.aer_max_qubits,
                            concentration=args.wide_concentration, likely=True))
     result = summary(rows, stops, args, t_start)
-    (out / "bench_scaling.json").write_text(json.dumps(result, indent=1))
+    write_text(out / "bench_scaling.json", json.dumps(result, indent=1))
     result["png"] = str(out / "bench_scaling.png") if plot(result, out / "bench_scaling.png") else None
     if args.json:
         print(json.dumps(result))

@@ -427,7 +427,7 @@ def test_ctrl_c_exits_130_in_one_line_and_keeps_the_old_file(tmp_path):
                      after=4.0, cwd=tmp_path)
     assert res.returncode == 130, res.stderr
     lines = [ln for ln in res.stderr.splitlines() if "episodes" not in ln]
-    assert lines == [f"qbrl run: interrupted; nothing was written ({out} is unchanged); rerun the command to start again"]
+    assert lines == [f"qbrl run: interrupted; no episode had finished ({out} is unchanged); rerun the command to start again"]
     assert out.read_text() == "old,content\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["runs.csv"]
 

@@ -13,7 +13,9 @@ every quantum agent on Aer.
 
 Outputs under ``--out``: ``advantage.csv`` (the sweep, resumable), ``advantage.json`` (``rows``
 and the fitted ``law``), ``advantage.md`` and the figures ``advantage_ratio_vs_omega.png``,
-``advantage_ratio_vs_mixing.png``, ``advantage_reward.png``, ``advantage_verdict.png``. ``--json`` prints the JSON.
+``advantage_ratio_vs_mixing.png``, ``advantage_reward.png``, ``advantage_verdict.png`` (``--no-figures``:
+none, and no matplotlib needed; without it matplotlib is checked before the first run). ``--json``
+prints the JSON. Progress goes to stderr (``--no-progress`` silences it).
 """
 
 from __future__ import annotations
@@ -68,10 +70,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the whole map (default 0)")
     p.add_argument("--out", default="advantage", help="output folder (default ./advantage)")
     p.add_argument("--json", action="store_true", help="print advantage.json to stdout")
-    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument("--no-figures", action="store_true",
+                   help="write the CSV, JSON and Markdown but no figures (no matplotlib needed)")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
     p.add_argument("--scheduler", default=None, help="'serial', 'process' (default) or a Dask tcp://HOST:PORT")
-    p.add_argument("--progress", action="store_true", help="a progress line on stderr")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="progress over runs on stderr (default on: a bar on a terminal, a line every few "
+                   "seconds when piped)")
     p.add_argument("--no-resume", dest="resume", action="store_false", help="start advantage.csv afresh")
     p.add_argument("--force", action="store_true", help="with --no-resume: discard finished runs")
 
@@ -135,9 +140,13 @@ def run(args: argparse.Namespace) -> int:
     from .sweeping import check_resume, execute_sweep
 
     s = settings(args)
-    out = check_output_dir(args.out, flag="--out")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    if not args.no_figures:  # before any work, not after the whole map
+        from .reproduce_figures import require_plotting
+
+        require_plotting()
+    out = check_output_dir(args.out, flag="--out")
     csv_path = out / "advantage.csv"
     check_resume(csv_path, resume=args.resume, force=args.force)
     infos = {p: adv.problem_info(p, qubits=_qubits) for p in s.problems}  # loads every problem first
@@ -179,7 +188,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(md)
         print(f"sweep: {res.done} runs now, {res.skipped} resumed, {wall:.1f} s wall")
-        print(f"wrote {out / 'advantage.json'}, {out / 'advantage.md'}, {res.path} and {len(written)} figures")
+        figures = "; no figures (--no-figures)" if args.no_figures else f" and {len(written)} figures"
+        print(f"wrote {out / 'advantage.json'}, {out / 'advantage.md'}, {res.path}{figures}")
     return 0
 
 
@@ -268,6 +278,7 @@ def markdown(rows: list[dict], law: dict) -> str:
 def draw(out: Path, rows: list[dict], law: dict) -> list[Path]:
     """The figures: ratio vs Ω_eff (with the ratio against weighting), ratio vs mixing, reward."""
     from .. import plots
+    from ..io import save_figure
     from .reproduce_figures import _pyplot
 
     plt = _pyplot()
@@ -275,7 +286,7 @@ def draw(out: Path, rows: list[dict], law: dict) -> list[Path]:
 
     def save(fig, name):
         fig.tight_layout()
-        fig.savefig(out / name, dpi=110)
+        save_figure(fig, out / name, dpi=110)
         plt.close(fig)
         written.append(out / name)
 
@@ -305,4 +316,5 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="advantage_map.py", description=HELP)
     add_arguments(p)
     args = p.parse_args(argv)
-    return guarded("advantage_map.py", lambda: run(args), on_interrupt=lambda: on_interrupt(args))
+    return guarded("advantage_map.py", lambda: run(args), on_interrupt=lambda: on_interrupt(args),
+                   exiting=argv is None)

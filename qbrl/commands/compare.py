@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from .run import AGENT_KINDS, Progress, add_common_arguments, agent_options, check_out, on_interrupt, report
+from .run import AGENT_KINDS, add_common_arguments, agent_options, check_out, on_interrupt, run_journaled
 
 HELP = "compare agents (e.g. classical vs quantum) on common seeds under the samples/budget/emulated protocol"
 
@@ -28,7 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..experiments import protocol_agents, run_agents
+    from ..experiments import protocol_agents
     from ..problems import load
 
     check_out(args)
@@ -39,6 +39,4 @@ def run(args: argparse.Namespace) -> int:
     ddn = load(args.problem)
     opts = agent_options(args, ddn)
     agents = protocol_agents(args.protocol, kinds, ddn, budget=args.budget, **opts)
-    results = run_agents(agents, runs=args.runs, steps=args.steps, seed=args.seed,
-                         progress=Progress("qbrl compare", enabled=args.progress))
-    return report("compare", args, ddn, agents, results, protocol=args.protocol)
+    return run_journaled("compare", args, ddn, agents, protocol=args.protocol)

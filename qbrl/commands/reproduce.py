@@ -18,7 +18,9 @@ times), ``table.md`` and ``table.json`` (written atomically); figures under ``--
 ``fig2_reward_difference``, ``fig3_cost_difference``, ``fig4_cost_vs_reward``, each also as
 ``*_emulated.png`` drawn with the paper's emulation and accounting. Figure type 1 comes from
 ``scripts/bench_aer.py`` (its ``--json`` file via ``--bench-json``, or
-:func:`qbrl.experiments.cost_points.cost_points` run here).
+:func:`qbrl.experiments.cost_points.cost_points` run here). ``--no-figures`` writes everything
+but the figures (and measures no figure 1); without it, matplotlib (the ``plot`` extra) and the
+``--bench-json`` file are checked before the first run.
 
 Typed data (:mod:`qbrl.commands.reproduce_data`, shared with the table and figure modules): the
 settings are a frozen :class:`ReproductionSettings` (:data:`FULL`, :data:`QUICK`, the flags replace
@@ -90,7 +92,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="folder for the PNGs (default: OUT/figures; docs/figures regenerates the committed ones)")
     p.add_argument("--force", action="store_true",
                    help="with --no-resume: replace an existing sweep.csv that holds finished runs")
-    p.add_argument("--bench-json", default=None, help="figure type 1 from this `scripts/bench_aer.py --json` file")
+    p.add_argument("--bench-json", default=None,
+                   help="figure type 1 from this `scripts/bench_aer.py --json` file (checked before any work)")
+    p.add_argument("--no-figures", action="store_true",
+                   help="write the sweep and the table but no figures (no matplotlib needed; figure 1 not measured)")
     p.add_argument("--scheduler", default=None,
                    help="executor: 'process' (default, a local pool), 'serial', or a Dask scheduler tcp://HOST:PORT")
     p.add_argument("--scheduler-timeout", type=float, default=10.0, metavar="SECONDS",
@@ -137,16 +142,22 @@ def run(args: argparse.Namespace) -> int:
     from ..io import check_output_dir
 
     s = settings(args)
-    out = check_output_dir(args.out, flag="--out")
-    figs = check_output_dir(_figure_dir(args, out), flag="--figures")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     if not args.scheduler_timeout > 0:
         raise ValueError(f"--scheduler-timeout must be > 0, got {args.scheduler_timeout}")
+    from . import reproduce_table as rt
+    from .reproduce_figures import draw_figures, require_plotting
+
+    # everything the end needs is checked before the first run: the extra, the file, the folders
+    figures = not args.no_figures
+    if figures:
+        require_plotting()
+    bench = rt.read_bench_json(args.bench_json) if args.bench_json else None
+    out = check_output_dir(args.out, flag="--out")
+    figs = check_output_dir(_figure_dir(args, out), flag="--figures") if figures else None
     from ..experiments.sweeps import read_rows, sweep_rows
     from ..io import write_text
-    from . import reproduce_table as rt
-    from .reproduce_figures import draw_figures
     from .sweeping import check_resume, execute_sweep
 
     csv_path = out / "sweep.csv"
@@ -162,9 +173,9 @@ def run(args: argparse.Namespace) -> int:
     results = rt.results(rows, s)
     table = rt.compute_table(results, s)
     t1 = time.perf_counter()
-    points, source = rt.bench_points(args.bench_json, s, sd)
+    points, source = ([], "none (--no-figures)") if figs is None else bench or rt.bench_points(None, s, sd)
     bench_wall = time.perf_counter() - t1
-    written = draw_figures(figs, results, points, s)
+    written = [] if figs is None else draw_figures(figs, results, points, s)
     walls = rt.run_walls(res.runs_path, sweep)
     meta = {
         "settings": s.to_json(),
@@ -188,7 +199,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"sweep: {res.done} runs now, {res.skipped} resumed{kept}, {sweep_wall:.1f} s wall; aer agent "
           f"{walls['aer']:.1f} s of {walls['aer'] + walls['other']:.1f} s run time ({100 * share:.0f}%); "
           f"figure 1 {bench_wall:.1f} s; {meta['wall_s_total']:.1f} s in all")
-    print(f"wrote {out / 'table.md'}, {out / 'table.json'}, {res.path} and {len(written)} figures in {figs}")
+    if figs is None:
+        print(f"wrote {out / 'table.md'}, {out / 'table.json'} and {res.path}; no figures (--no-figures)")
+    else:
+        print(f"wrote {out / 'table.md'}, {out / 'table.json'}, {res.path} and {len(written)} figures in {figs}")
     return 0
 
 
@@ -199,4 +213,5 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="reproduce_paper.py", description=HELP)
     add_arguments(p)
     args = p.parse_args(argv)
-    return guarded("reproduce_paper.py", lambda: run(args), on_interrupt=lambda: on_interrupt(args))
+    return guarded("reproduce_paper.py", lambda: run(args), on_interrupt=lambda: on_interrupt(args),
+                   exiting=argv is None)

@@ -20,26 +20,35 @@ from pathlib import Path
 import numpy as np
 
 from .. import plots
+from ..io import save_figure
 from .reproduce_data import AER, PAPER, Config, ReproductionSettings
 from .reproduce_table import Series, backend_words, paired
 
 __all__ = ["draw_figures", "FIGURES", "fig1_cost_vs_p", "fig2_reward_difference", "fig3_cost_difference",
-           "fig4_cost_vs_reward"]
+           "fig4_cost_vs_reward", "require_plotting"]
 
 FIGURES = ("fig1_cost_vs_p", "fig2_reward_difference", "fig3_cost_difference", "fig4_cost_vs_reward")
 Results = Mapping[Config, Series]
 SEM = "bands: ± 1 s.e.m. over runs (runs per curve in the legend)"
 
 
-def _pyplot():
+def require_plotting(skip_flag: str = "--no-figures"):
+    """matplotlib's ``pyplot`` on the Agg backend, or one clear error naming the fix; commands that
+    write figures call it before any work, so a missing extra is not found after an hour of runs."""
     try:
         import matplotlib
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ValueError("the figures need matplotlib: pip install 'qbrl[plot]'") from exc
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as exc:  # not installed (ModuleNotFoundError), or a broken install
+        why = "which is not installed" if isinstance(exc, ModuleNotFoundError) else f"which fails to import ({exc})"
+        raise ValueError(f"the figures need matplotlib, {why}: pip install 'qbrl[plot]', or pass "
+                         f"{skip_flag} to write everything except the figures") from None
     return plt
+
+
+def _pyplot():
+    return require_plotting()
 
 
 def _panels(s: ReproductionSettings, title: str, rows: int = 1):
@@ -188,7 +197,7 @@ def draw_figures(figs: Path, res: Results, points: Sequence[Mapping], s: Reprodu
             fig = draw[name](bool(suffix))
             fig.tight_layout()
             path = figs / f"{name}{suffix}.png"
-            fig.savefig(path, dpi=110)
+            save_figure(fig, path, dpi=110)
             plt.close(fig)
             written.append(path)
     return written

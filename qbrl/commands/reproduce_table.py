@@ -28,7 +28,7 @@ from .reproduce_data import AER, PAPER, Config, ReproductionSettings, configurat
 
 __all__ = ["ReproductionSeeds", "seeds", "sweep_config", "build_sweep", "Series", "results", "ProblemTable",
            "compute_table", "table_markdown", "bench_points", "run_walls", "json_default", "backend_words",
-           "paired", "significant", "DIFFERENCES"]
+           "paired", "significant", "DIFFERENCES", "read_bench_json"]
 
 
 @dataclass(frozen=True)
@@ -306,15 +306,48 @@ def table_markdown(table: Mapping[str, ProblemTable], s: ReproductionSettings) -
     return "\n".join(lines) + "\n"
 
 
+_POINT_KEYS = ("method", "p", "queries_per_accepted")  # what figure type 1 draws of each point
+
+
+def read_bench_json(path: str | Path) -> tuple[list[dict], str]:
+    """The points of a ``scripts/bench_aer.py --json`` file and a line naming their source; one
+    ``ValueError`` naming the file and what is wrong with it (``reproduce`` reads it before any work)."""
+    where = f"--bench-json {str(path)!r}"
+    p = Path(path)
+    if not p.exists():
+        raise ValueError(f"{where}: no such file")
+    if p.is_dir():
+        raise ValueError(f"{where} is a folder; give the file that `scripts/bench_aer.py --json` printed")
+    try:
+        data = json.loads(p.read_bytes().decode("utf-8"))
+    except OSError as exc:
+        raise ValueError(f"{where}: cannot read it ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{where}: not a text file (not UTF-8)") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{where}: not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno})") from None
+    kind = "not a scripts/bench_aer.py --json file"
+    points = data.get("points") if isinstance(data, dict) else None
+    if not isinstance(points, list) or not points:
+        raise ValueError(f"{where}: {kind} (it needs a non-empty 'points' list)")
+    for i, pt in enumerate(points):
+        missing = [k for k in _POINT_KEYS if not isinstance(pt, dict) or k not in pt]
+        if missing:
+            raise ValueError(f"{where}: {kind} (point {i} has no {', '.join(map(repr, missing))})")
+        try:
+            ok = 0 < float(pt["p"]) <= 1 and float(pt["queries_per_accepted"]) > 0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise ValueError(f"{where}: point {i} needs 0 < p <= 1 and queries_per_accepted > 0, got "
+                             f"p={pt['p']!r}, queries_per_accepted={pt['queries_per_accepted']!r}")
+    return points, f"{path} (backend {data.get('backend', '?')})"
+
+
 def bench_points(bench_json: str | None, s: ReproductionSettings, sd: ReproductionSeeds) -> tuple[list[dict], str]:
     """Figure type 1's points: from a ``scripts/bench_aer.py --json`` file, or measured here on Aer."""
     if bench_json:
-        try:
-            data = json.loads(Path(bench_json).read_text())
-            points = data["points"]
-        except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as exc:
-            raise ValueError(f"--bench-json {bench_json}: not a scripts/bench_aer.py --json file ({exc})") from None
-        return points, f"{bench_json} (backend {data.get('backend', '?')})"
+        return read_bench_json(bench_json)
     from ..experiments.cost_points import RUNS_PER_POINT, cost_points
 
     pts = cost_points(s.bench_ps, s.bench_accepted, np.random.default_rng(sd.figure1), "aer", lambda msg: None)

@@ -69,8 +69,14 @@ def add_common_arguments(p: argparse.ArgumentParser, *, runs: int) -> None:
     p.add_argument("--runs", type=int, default=runs, help=f"independent runs (default {runs})")
     p.add_argument("--seed", type=int, default=0, help="seed: run r of every agent sees the same hidden-state stream")
     p.add_argument("--out", default=None, metavar="FILE.csv",
-                   help="write the tidy per-step records as CSV (checked before any work; written atomically)")
-    p.add_argument("--force", action="store_true", help="replace an existing --out file")
+                   help="write the tidy per-step records as CSV (checked before any work; written atomically). "
+                        "Finished episodes are kept in FILE.csv.partial/ as they finish, so a killed run "
+                        "loses none: continue it with --resume")
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing --out file (and discard an interrupted run's FILE.csv.partial/)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the interrupted run of --out: keep its finished episodes, run the others "
+                        "(the same flags are required; --runs may grow)")
     p.add_argument("--memory-limit", default=None, metavar="SIZE",
                    help="statevector memory a simulated circuit may take, e.g. 16GiB (default 4GiB)")
     p.add_argument("--max-tree-size", type=int, default=None, metavar="N",
@@ -122,11 +128,34 @@ def agent_options(args: argparse.Namespace, ddn: DynamicDecisionNetwork | None =
 
 def check_out(args: argparse.Namespace) -> None:
     """Refuse a bad ``--out`` before any work (a folder, a missing folder, no permission, an
-    existing file without ``--force``)."""
+    existing file without ``--force``; ``--resume`` without ``--out``)."""
+    if getattr(args, "resume", False) and not args.out:
+        raise ValueError("--resume continues an interrupted --out run; give --out FILE.csv")
     if args.out:
         from ..io import check_output_file
 
-        check_output_file(args.out, force=getattr(args, "force", False))
+        # with --resume the journal decides what an existing output means
+        check_output_file(args.out, force=getattr(args, "force", False) or getattr(args, "resume", False))
+
+
+def run_journaled(command: str, args: argparse.Namespace, ddn: DynamicDecisionNetwork, agents: Sequence[Agent], *,
+                  protocol: str | None = None) -> int:
+    """Run ``agents``, report, and with ``--out`` keep every finished episode in the journal
+    (:mod:`qbrl.experiments.journal`) until the CSV is written; shared by ``run`` and ``compare``."""
+    from ..experiments import run_agents
+    from ..experiments.journal import EpisodeJournal, command_config
+
+    progress = Progress(f"qbrl {command}", enabled=args.progress)
+    if not args.out:
+        results = run_agents(agents, runs=args.runs, steps=args.steps, seed=args.seed, progress=progress)
+        return report(command, args, ddn, agents, results, protocol=protocol)
+    config = command_config(command, ddn, agents, seed=args.seed, steps=args.steps, protocol=protocol)
+    with EpisodeJournal(args.out, config, resume=args.resume, force=args.force) as journal:
+        results = run_agents(agents, runs=args.runs, steps=args.steps, seed=args.seed, progress=progress,
+                             done=journal.finished, on_episode=journal.add)
+        status = report(command, args, ddn, agents, results, protocol=protocol)
+        journal.done()
+    return status
 
 
 def Progress(label: str, **options) -> _ProgressType:  # noqa: N802 - kept name
@@ -183,6 +212,8 @@ def report(command: str, args: argparse.Namespace, ddn: DynamicDecisionNetwork, 
     cols = ("agent", "cum. reward", "belief queries", "all queries", "cost ratio", "c_l/q_l")
     rows = [(s.agent, s.reward.format(1), s.belief_queries.format(0), s.queries.format(0),
              s.cost_ratio.format(2), s.ideal_ratio.format(2)) for s in summaries]
+    if not (len(results) > 1 and "classical" in results):  # one agent, or no reference: no cost ratio
+        cols, rows = cols[:4] + cols[5:], [r[:4] + r[5:] for r in rows]
     widths = [max(len(c), *(len(r[i]) for r in rows)) for i, c in enumerate(cols)]
     print("  ".join(c.ljust(w) for c, w in zip(cols, widths)))
     for r in rows:
@@ -214,17 +245,39 @@ def paired_difference(results: Mapping[str, Sequence[Episode]], agent: str, refe
 
 def explain(args: argparse.Namespace, results: Mapping[str, Sequence[Episode]]) -> list[str]:
     """The lines under the table that make it readable for someone who read only the README."""
+    has_ratio = len(results) > 1 and "classical" in results  # as in report: the cost-ratio column
+    protocols = {
+        "samples": "protocol samples = every agent accepts the same l samples per belief update, so compare "
+                   "their queries (the cost of the same quality)",
+        "budget": "protocol budget = every agent gets the same queries per belief update (--budget, by default "
+                  "ceil(l / P̂(o)) for P̂(o) the estimated probability of the observation), so compare their "
+                  "rewards",
+        "emulated": "protocol emulated = the paper's own protocol: every quantum agent is replaced by the "
+                    "classical agent given round(l · c_l/q_l) samples, no circuit",
+    }
+    runs = max((len(eps) for eps in results.values()), default=0)
+    table = ("Table: one run: no error bar (the numbers are that run's; --runs 5 or more gives mean ± s.e.m.)."
+             if runs <= 1 else f"Table: mean ± s.e.m. over {runs} runs.")
     lines = [
         f"H = {args.horizon}: lookahead depth of the planner; l = {args.samples}: accepted samples per belief update.",
-        "Table: mean ± s.e.m. over runs. cost ratio = the classical agent's belief-update queries per accepted sample "
-        "divided by this agent's, paired by run: the honest, measured ratio (every Grover iteration paid; "
-        "above 1 the quantum agent paid less, below 1 it paid more). c_l/q_l = the paper's ideal ratio from "
-        "exact probabilities of the agent's trees (no circuit overhead).",
+        f"{table} A query is one use of the state preparation B: a classical sample costs 1, a quantum shot "
+        "with k Grover iterations 2k + 1. belief queries = those spent sampling beliefs (the planner's lookahead "
+        "trees and the real update after each step); all queries = belief queries plus those of the expected "
+        "rewards and observation probabilities (--reward-samples, --observation-samples).",
     ]
+    if getattr(args, "protocol", None) in protocols:
+        lines.append(protocols[args.protocol] + ".")
+    ratio = ("cost ratio = the classical agent's belief-update queries per accepted sample divided by this "
+             "agent's, paired by run (run r of every agent sees the same hidden state): the honest, measured ratio "
+             "(every Grover iteration paid; above 1 the quantum agent paid less, below 1 it paid more). "
+             if has_ratio else "")
+    lines.append(f"{ratio}c_l/q_l = the paper's ideal ratio from exact probabilities of the agent's trees "
+                 "(no circuit overhead).")
     kinds = {e.kind for eps in results.values() for e in eps[:1]}
     if kinds & {"weighted", "proposal"}:
         lines.append("weighted (likelihood weighting) and proposal (the evidence-aware particle update): l is an "
-                     "effective sample size (Σw)²/Σw², and their cost ratio uses queries per effective sample.")
+                     "effective sample size (Σw)²/Σw²" + (", and their cost ratio uses queries per effective sample."
+                                                          if has_ratio else "."))
     if "filter" in kinds:
         lines.append("filter: exact belief updates (no queries; their cost is counted in evaluations, "
                      "docs/nomenclature.md).")
@@ -249,20 +302,25 @@ def explain(args: argparse.Namespace, results: Mapping[str, Sequence[Episode]]) 
 
 
 def on_interrupt(args: argparse.Namespace) -> str:
-    """The line printed on Ctrl-C: nothing is written before the end, so the old --out is intact."""
+    """The line printed on Ctrl-C: finished episodes are in the journal, the old --out is intact."""
     if getattr(args, "out", None):
-        return f"nothing was written ({args.out} is unchanged); rerun the command to start again"
+        from ..experiments.journal import journal_path
+
+        part = journal_path(args.out)
+        n = sum(1 for _ in part.glob("*.episode")) if part.is_dir() else 0
+        if not n:
+            return f"no episode had finished ({args.out} is unchanged); rerun the command to start again"
+        return (f"{args.out} is unchanged; {n} finished episode(s) kept in {part}: rerun the same command "
+                "with --resume to continue")
     return "nothing was written; rerun the command to start again"
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..experiments import make_agent, run_agents
+    from ..experiments import make_agent
     from ..problems import load
 
     check_out(args)
     ddn = load(args.problem)
     opts = agent_options(args, ddn)
     agent = make_agent(args.agent, ddn, budget=args.budget, **opts)
-    results = run_agents([agent], runs=args.runs, steps=args.steps, seed=args.seed,
-                         progress=Progress("qbrl run", enabled=args.progress))
-    return report("run", args, ddn, [agent], results)
+    return run_journaled("run", args, ddn, [agent])

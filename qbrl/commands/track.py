@@ -1,7 +1,10 @@
 """``qbrl track``: exact belief tracking in a hidden-state simulation of a problem.
 
 The hidden state is drawn from the prior and advanced by the network's own CPTs; the agent sees
-only actions and observations and prints its exact belief after every step.
+only actions and observations and prints its exact belief after every step, as ``value=probability``
+pairs over the joint states (a joint state's label joins its variables' values with ``,``, as
+action and observation labels do). ``--json`` gives the same: ``state_labels`` in the order of each
+step's ``belief`` list.
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ HELP = "exact belief tracking on a problem with a hidden state, one printed beli
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("problem", help="bundled name (tiger, robot, gridworld), .pomdp path, or random: or search: spec")
+    p.add_argument("problem", help="bundled name (tiger, robot, gridworld, or a shipped file: `qbrl problems`), .pomdp/.pomdpx path, or a family spec")
     p.add_argument("--actions", default=None,
                    help="comma-separated actions (labels or indices) cycled over the steps; default: the first action")
     p.add_argument("--steps", type=int, default=8, help="number of steps (default 8)")
@@ -57,12 +60,24 @@ def run(args: argparse.Namespace) -> int:
             "t": t, "action": ddn.action_labels[a], "observation": ddn.observation_labels[o],
             "reward": r, "expected_reward": er, "belief": belief.reshape(-1).round(6).tolist(),
         })
+    labels = state_labels(ddn)
     if args.json:
-        print(json.dumps({"problem": ddn.name, "seed": args.seed, "steps": rows}))
+        print(json.dumps({"problem": ddn.name, "seed": args.seed, "state_variables": list(ddn.states),
+                          "state_labels": labels, "steps": rows}))
         return 0
-    print(f"{ddn.name}: exact belief over {list(ddn.states)} (hidden state seed {args.seed})")
+    over = (f"the {len(labels)} values of {ddn.states[0]}" if len(ddn.states) == 1 else
+            f"the {len(labels)} joint values of ({', '.join(ddn.states)})")
+    print(f"{ddn.name}: exact belief over {over}, printed as value=probability (hidden state seed {args.seed})")
     for row in rows:
-        b = " ".join(f"{p:.4f}" for p in row["belief"])
+        b = " ".join(f"{lab}={p:.4f}" for lab, p in zip(labels, row["belief"]))
         print(f"t={row['t']:>3}  {row['action']:<14} -> {row['observation']:<14} "
-              f"reward {row['reward']:>6.1f}  belief [{b}]")
+              f"reward {row['reward']:>6.1f}  belief {b}")
     return 0
+
+
+def state_labels(ddn) -> list[str]:
+    """Labels of the joint states in the order of a flattened belief (values joined by ',')."""
+    import numpy as np
+
+    values = [ddn.variables[n].values for n in ddn.states]
+    return [",".join(str(v[i]) for v, i in zip(values, idx)) for idx in np.ndindex(*ddn.state_shape)]

@@ -17,6 +17,7 @@ from typing import Any
 import qiskit
 from qiskit import QuantumCircuit, qasm3
 
+from ..io import write_text
 from ..model import DynamicDecisionNetwork
 from ..problems import load
 from .targets import DEFAULT_BASIS, CompileTarget, as_target, check_opt, generic_backend
@@ -200,7 +201,7 @@ def write_circuits(directory: str | os.PathLike, *, problems: tuple[str, ...] = 
             for o in range(ddn.n_observations):
                 file = f"{_slug(ddn.name)}_{_slug(ddn.action_labels[a])}_{_slug(ddn.observation_labels[o])}.qasm"
                 tpl = belief_update_template(ddn, a, o)
-                (root / file).write_text(circuit_qasm(tpl, k=k))
+                write_text(root / file, circuit_qasm(tpl, k=k))
                 entries.append(manifest_entry(ddn, a, o, file=file, k=k))
-    (root / MANIFEST).write_text(json.dumps(entries, indent=1) + "\n")
+    write_text(root / MANIFEST, json.dumps(entries, indent=1) + "\n")
     return entries

@@ -15,7 +15,7 @@ the Aer simulator is seeded from the agent's stream too.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -152,24 +152,35 @@ def run_seeds(seed: int, run: int) -> tuple[np.random.SeedSequence, np.random.Se
 def run_agents(
     agents: Sequence[Agent], *, runs: int, steps: int, seed: int = 0,
     progress: Callable[[int, int], None] | None = None,
+    done: Mapping[tuple[str, int], Episode] | None = None,
+    on_episode: Callable[[Episode], None] | None = None,
 ) -> dict[str, list[Episode]]:
     """Every agent for ``runs`` runs of ``steps`` steps on common seeds: ``{name: [Episode]}``.
 
     Run r of every agent sees the same hidden-state stream; ``progress(done, total)`` is called
-    after each episode.
+    after each episode. ``done`` holds episodes already finished (``{(agent name, run): Episode}``,
+    e.g. from a journal): they are used as they are, not run again; ``on_episode(episode)`` is
+    called after each new one. Episode r of an agent depends only on (agent, seed, r), so a run
+    resumed this way equals an uninterrupted one.
     """
     if isinstance(runs, bool) or int(runs) != runs or runs < 1:
         raise ValueError(f"runs must be a positive int, got {runs!r}")
     if not agents:
         raise ValueError("give at least one agent")
+    done = done or {}
     out: dict[str, list[Episode]] = {a.name: [] for a in agents}
-    total, done = int(runs) * len(agents), 0
+    total, count = int(runs) * len(agents), 0
     for r in range(int(runs)):
         env_seed, agent_seed = run_seeds(seed, r)
         for agent in agents:
-            env = Environment(agent.ddn, np.random.default_rng(env_seed))
-            out[agent.name].append(run_episode(agent, env, steps, rng=np.random.default_rng(agent_seed), run=r))
-            done += 1
+            ep = done.get((agent.name, r))
+            if ep is None:
+                env = Environment(agent.ddn, np.random.default_rng(env_seed))
+                ep = run_episode(agent, env, steps, rng=np.random.default_rng(agent_seed), run=r)
+                if on_episode is not None:
+                    on_episode(ep)
+            out[agent.name].append(ep)
+            count += 1
             if progress is not None:
-                progress(done, total)
+                progress(count, total)
     return out

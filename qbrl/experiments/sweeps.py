@@ -30,18 +30,20 @@ import contextlib
 import csv
 import functools
 import hashlib
+import io
 import json
 import multiprocessing
 import os
 import signal
 import time
 from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..io import atomic_write
+from ..io import atomic_write, output_lock
 from ..problems import load
 from .agents import AGENT_KINDS, PROTOCOLS, protocol_agents
 from .environment import Environment
@@ -339,6 +341,41 @@ def _write(path: Path, columns: Sequence[str], rows: Iterable[dict]) -> None:
         w.writerows(rows)
 
 
+MAX_POOL_RESTARTS = 3  # local pools started again after a worker died, per sweep call
+
+
+class _RunWriter:
+    """Appends finished runs to the sweep CSV and its ``.runs.csv``, each in one write, flushed
+    and fsynced: a kill leaves a run either whole on disk or absent, never a torn row."""
+
+    def __init__(self, fh, fr, seed: int) -> None:
+        self.fh, self.fr, self.seed = fh, fr, seed
+        self.buf = io.StringIO()
+        self.rows = csv.DictWriter(self.buf, fieldnames=list(SWEEP_COLUMNS))
+        self.runs = csv.DictWriter(self.buf, fieldnames=list(RUN_COLUMNS))
+        self.written: set[tuple[str, int]] = set()
+
+    def _append(self, fh, writer: csv.DictWriter, rows: list[dict]) -> None:
+        self.buf.seek(0)
+        self.buf.truncate()
+        writer.writerows(rows)
+        fh.write(self.buf.getvalue())
+        fh.flush()
+        os.fsync(fh.fileno())
+
+    def has(self, config: SweepConfig, run: int) -> bool:
+        return (config.hash(), int(run)) in self.written
+
+    def write(self, task: tuple[SweepConfig, int], rows: list[dict], wall: float) -> None:
+        self.written.add((task[0].hash(), int(task[1])))
+        self._append(self.fh, self.rows, rows)
+        if rows:
+            r0 = rows[0]
+            self._append(self.fr, self.runs, [{"config_hash": r0["config_hash"], "label": r0["label"],
+                                               "seed": self.seed, "run": r0["run"], "steps": len(rows),
+                                               "wall_s": f"{wall:.4f}"}])
+
+
 def _runs_path(path: Path) -> Path:
     return path.with_name(path.stem + ".runs.csv")
 
@@ -353,7 +390,18 @@ def run_sweep(
     the caller). ``resume=False`` starts the file afresh. ``progress(done, total)`` is called as
     runs finish (counting skipped ones). ``stop_after=N`` stops after N new runs, as an
     interruption would (for tests): the file then holds complete runs in completion order.
+    ``path`` is locked for the call (:func:`qbrl.io.output_lock`): a second sweep on the same file
+    is refused with the holder's pid. Each finished run is appended in one write, then flushed and
+    fsynced, so a kill never leaves a torn row.
     """
+    with output_lock(path):
+        return _run_sweep(sweep, path, executor=executor, resume=resume, progress=progress, stop_after=stop_after)
+
+
+def _run_sweep(
+    sweep: Sweep, path: str | os.PathLike, *, executor: cf.Executor | None, resume: bool,
+    progress: Callable[[int, int], None] | None, stop_after: int | None,
+) -> SweepResult:
     path = Path(path)
     runs_path = _runs_path(path)
     t0 = time.perf_counter()
@@ -376,29 +424,40 @@ def run_sweep(
     own = executor is None
     if stop_after is not None:
         todo = todo[: max(int(stop_after), 0)]
-    ex = make_executor() if own else executor
+    ex = first = make_executor() if own else executor
+    replacements: list[cf.Executor] = []  # pools started after a worker died: ours to shut down
     new = 0
     try:
-        futures = [ex.submit(run_task, c, sweep.seed, r) for c, r in todo]
         with open(path, "a", newline="") as fh, open(runs_path, "a", newline="") as fr:
-            w = csv.DictWriter(fh, fieldnames=list(SWEEP_COLUMNS))
-            wr = csv.DictWriter(fr, fieldnames=list(RUN_COLUMNS))
-            for fut in cf.as_completed(futures):
-                rows, wall = fut.result()
-                w.writerows(rows)
-                fh.flush()
-                r0 = rows[0] if rows else None
-                if r0 is not None:
-                    wr.writerow({"config_hash": r0["config_hash"], "label": r0["label"], "seed": sweep.seed,
-                                 "run": r0["run"], "steps": len(rows), "wall_s": f"{wall:.4f}"})
-                    fr.flush()
-                new += 1
-                done += 1
-                if progress is not None:
-                    progress(done, total)
+            out = _RunWriter(fh, fr, sweep.seed)
+            pending, restarts = list(todo), 0
+            while pending:
+                futures = {ex.submit(run_task, c, sweep.seed, r): (c, r) for c, r in pending}
+                try:
+                    for fut in cf.as_completed(futures):
+                        out.write(futures[fut], *fut.result())
+                        new, done = new + 1, done + 1
+                        if progress is not None:
+                            progress(done, total)
+                    pending = []
+                except BrokenProcessPool:  # a worker died (killed, out of memory): redo what it lost
+                    restarts += 1
+                    if restarts > MAX_POOL_RESTARTS:
+                        raise RuntimeError(f"sweep workers died {restarts} times; the {done} finished run(s) are "
+                                           f"kept in {path}: rerun to resume") from None
+                    saved = [f for f, t in futures.items() if f.done() and not f.cancelled() and f.exception() is None
+                             and not out.has(*t)]
+                    for f in saved:
+                        out.write(futures[f], *f.result())
+                        new, done = new + 1, done + 1
+                        if progress is not None:
+                            progress(done, total)
+                    pending = [t for t in futures.values() if not out.has(*t)]
+                    ex = make_executor("process", workers=getattr(ex, "_max_workers", None))
+                    replacements.append(ex)
     finally:
-        if own:
-            ex.shutdown(wait=True, cancel_futures=True)
+        for e in ([first] if own else []) + replacements:
+            e.shutdown(wait=True, cancel_futures=True)
     complete = done == total
     if complete:
         _canonicalise(path, runs_path, sweep)

@@ -28,10 +28,10 @@ from __future__ import annotations
 
 import os
 import re
-from pathlib import Path
 
 import numpy as np
 
+from ..io import write_text
 from ..model import SUM_TOL, DynamicDecisionNetwork
 from .pomdp_tables import MAX_ENTRIES, PomdpTables, RewardRule, valid_name
 
@@ -298,4 +298,4 @@ def _prob_lines(key: str, table: np.ndarray, ra, rrow, rcol) -> list[str]:
 def write_pomdp(ddn: DynamicDecisionNetwork, path: str | os.PathLike, *, reward: str = "exact") -> None:
     """Write ``ddn`` as a Cassandra ``.pomdp`` file; loading it gives :func:`flatten` (``ddn``)."""
     text = format_pomdp(ddn, reward=reward)
-    Path(path).write_text(text)
+    write_text(path, text)
