@@ -22,7 +22,7 @@ _LAZY = {
 }
 
 _SUBMODULES = frozenset({"errors", "guards", "io", "rng", "stats", "variables", "model", "problems", "exact",
-                         "sampling", "compile", "quantum", "planning", "theory", "experiments", "plots",
+                         "sampling", "compile", "quantum", "planning", "bn", "theory", "experiments", "plots",
                          "cli", "commands"})
 
 __all__ = [

@@ -47,11 +47,11 @@ def _factors(ddn: DynamicDecisionNetwork, a: int, names, fixed: dict[str, int] |
     ops: list[Any] = []
     for n in names:
         parents, table = ddn.cpt_given_action(n, a)
-        axes = [pos[p] for p in parents] + [pos[n]]
-        if fixed and n in fixed:
-            table = table[..., fixed[n]]
-            axes = axes[:-1]
-        ops += [table, axes]
+        names_ = [*parents, n]
+        if fixed and any(v in fixed for v in names_):  # fixed parents (observed intermediates) too
+            table = table[tuple(fixed[v] if v in fixed else slice(None) for v in names_)]
+            names_ = [v for v in names_ if v not in fixed]
+        ops += [table, [pos[v] for v in names_]]
     return ops, pos
 
 
@@ -123,6 +123,9 @@ def _next_given_states_factored(ddn: DynamicDecisionNetwork, a: int, o: int, idx
     cur, cur_axes = np.ones(m), []
     for j, n in enumerate(names):  # multiply the CPTs in topological order, summing out what is done
         parents, table = ddn.cpt_given_action(n, a)
+        if any(p in fixed for p in parents):  # an observation that is a parent: fix its axis too
+            table = table[tuple(fixed[p] if p in fixed else slice(None) for p in parents)]
+            parents = tuple(p for p in parents if p not in fixed)
         if n in fixed:
             table = table[..., fixed[n]]
         axes = list(parents) + ([] if n in fixed else [n])

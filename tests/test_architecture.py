@@ -13,7 +13,7 @@ LAYER = {
     "exact": 2, "evaluations": 2, "sampling": 3,
     "compile": 4,
     "quantum": 5,
-    "planning": 6,
+    "planning": 6, "bn": 6,
     "theory": 7, "experiments": 7,
     "plots": 8, "commands": 9, "cli": 9,
 }
