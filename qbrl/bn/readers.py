@@ -28,7 +28,7 @@ __all__ = ["read", "from_pgmpy", "to_pgmpy", "from_pyagrum", "to_pyagrum", "bund
 
 DATA = Path(__file__).resolve().parents[1] / "problems" / "data"
 INSTALL_HINT = "pip install 'qbrl[bn]'"
-_READ_CACHE: dict[tuple, StaticNetwork] = {}  # (resolved path, mtime_ns, size) -> network
+_READ_CACHE: dict[tuple, tuple[StaticNetwork, list]] = {}  # (path, mtime_ns, size) -> (network, its warnings)
 
 
 def _need(module: str) -> Any:
@@ -208,8 +208,10 @@ def _read_model(path: Path) -> Any:
 def _read_file(path: Path) -> StaticNetwork:
     st = path.stat()
     key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
-    if key in _READ_CACHE:
-        return _READ_CACHE[key]
+    if key in _READ_CACHE:  # the same object, and the same notes as the first read
+        net, caught = _READ_CACHE[key]
+        _summarise(path, caught)
+        return net
     model = _read_model(path)
     if isinstance(model, ParseError):
         raise model
@@ -222,7 +224,7 @@ def _read_file(path: Path) -> StaticNetwork:
         line = _line_of(path, m.group(1)) if m else None
         raise ParseError(str(exc), path=str(path), line=line) from None
     _summarise(path, caught)
-    _READ_CACHE[key] = net
+    _READ_CACHE[key] = (net, list(caught))
     return net
 
 
