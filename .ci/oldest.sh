@@ -6,7 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV="${1:-/tmp/qbrl-oldest}"
-PY="${PYTHON:-python3.11}"
+PY="${PYTHON:-$(command -v python3.11 || command -v python3)}"
 QISKIT="${QISKIT:-qiskit==2.2.0}"
 AER="${AER:-qiskit-aer==0.18.2}"
 [ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
