@@ -52,6 +52,10 @@ class SamplingStats:
     evaluations: elementary operations on CPT and belief values (classical kernels; see the
         module docstring); 0 where none were counted.
     cx: two-qubit gates executed (quantum: Σ over shots of the CX of the transpiled B·G^k).
+    k_accepted: sorted ``(k, accepted)`` pairs beside ``k_histogram``: the accepted shots at each
+        k (quantum rejection sampling fills it on every backend; see :attr:`k_accepted_counts`).
+        With ``k_histogram`` it is the whole likelihood of P(e) the shots hold
+        (:func:`qbrl.quantum.estimate_p`). Empty where not recorded; merging sums it per k.
     """
 
     queries: int = 0
@@ -68,10 +72,11 @@ class SamplingStats:
     effective: float | None = None
     evaluations: int = 0
     cx: int = 0
+    k_accepted: tuple[tuple[int, int], ...] = field(default=())
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            if f.name in ("k_histogram", "backend", "wall_s", "simulation_s", "ess", "effective"):
+            if f.name in ("k_histogram", "k_accepted", "backend", "wall_s", "simulation_s", "ess", "effective"):
                 continue
             v = getattr(self, f.name)
             if int(v) != v or v < 0:
@@ -90,6 +95,16 @@ class SamplingStats:
         if isinstance(hist, Mapping):
             hist = tuple(sorted((int(k), int(c)) for k, c in hist.items() if c))
             object.__setattr__(self, "k_histogram", hist)
+        acc = self.k_accepted
+        if isinstance(acc, Mapping):
+            acc = tuple(sorted((int(k), int(c)) for k, c in acc.items() if c))
+            object.__setattr__(self, "k_accepted", acc)
+        if acc:
+            shots_at = dict(hist)
+            bad = [(k, c) for k, c in acc if c < 0 or c > shots_at.get(k, 0)]
+            if bad or sum(c for _, c in acc) > self.accepted:
+                raise ValueError(f"SamplingStats: k_accepted {acc} exceeds the shots per k {hist} or "
+                                 f"accepted={self.accepted}")
         if self.accepted > self.shots:
             raise ValueError(f"SamplingStats: accepted ({self.accepted}) > shots ({self.shots})")
         if hist:
@@ -120,6 +135,11 @@ class SamplingStats:
     def k_counts(self) -> dict[int, int]:
         """The k histogram as a dict ``{k: shots}``."""
         return dict(self.k_histogram)
+
+    @property
+    def k_accepted_counts(self) -> dict[int, int]:
+        """Accepted shots per k as a dict ``{k: accepted}`` (k with none accepted omitted)."""
+        return dict(self.k_accepted)
 
     @classmethod
     def weighted(cls, *, queries: int, nonzero: int, ess: float, wall_s: float = 0.0, evaluations: int = 0,
@@ -175,9 +195,12 @@ class SamplingStats:
         if len(parts) == 1:
             return parts[0]
         hist: dict[int, int] = {}
+        acc: dict[int, int] = {}
         for p in parts:
             for k, c in p.k_histogram:
                 hist[k] = hist.get(k, 0) + c
+            for k, c in p.k_accepted:
+                acc[k] = acc.get(k, 0) + c
         names = sorted({n for p in parts for n in p.backend.split("+") if n})
         return cls(
             queries=sum(p.queries for p in parts), accepted=sum(p.accepted for p in parts),
@@ -186,7 +209,7 @@ class SamplingStats:
             wall_s=sum(p.wall_s for p in parts), k_histogram=tuple(sorted(hist.items())), backend="+".join(names),
             simulation_s=sum(p.simulation_s for p in parts), ess=sum(p.ess for p in parts),
             effective=sum(p.effective for p in parts), evaluations=sum(p.evaluations for p in parts),
-            cx=sum(p.cx for p in parts),
+            cx=sum(p.cx for p in parts), k_accepted=tuple(sorted(acc.items())),
         )
 
     def __add__(self, other: SamplingStats) -> SamplingStats:
@@ -216,6 +239,7 @@ class SamplingStats:
             "effective": self.effective,
             "evaluations": self.evaluations,
             "cx": self.cx,
+            "k_accepted": {str(k): c for k, c in self.k_accepted},
         }
 
 

@@ -53,6 +53,20 @@ k under ``noisy_backend(spec=NoiseSpec.device_like(e2))``); wider ones are skipp
 (``aer_noise_skipped``, with a measured time per shot). ``advantage_summary["devices"]``: the fake
 IBM devices' median two-qubit errors (``FakeKingston``, ``FakeFez``, ``FakeTorino``; the ``ibm``
 extra) against every row's budget, and for the small rows the CX per G once routed to the device.
+
+Readout mitigation (``mitigation`` rows and ``mitigation_summary``; issue 19; the ``mitigation``
+and ``ibm`` extras): the chain at P(e) = 0.02, k = 0..3, on FakeKingston (Heron r2) and the newest
+fake devices (:data:`NEWEST_DEVICES`: the newest Heron r3 and Nighthawk in qiskit-ibm-runtime, by
+the ``processor_type`` and ``online_date`` of their configurations, ``qbrl.quantum.noise.fake_devices``),
+plus the ``device_like(2e-3)`` model. Per k: ``shots`` of B·G^k (``min(cap, accepted/acceptance)``),
+the raw posterior of the accepted shots (``tvd_raw``), and the M3-mitigated one
+(``qbrl.quantum.mitigation.mitigated_posterior``: mitigate the full measured distribution, then
+post-select; ``tvd_mitigated``, calibrated with M3's own circuits on the noisy simulator;
+``tvd_mitigated_model``, with the noise model's exact readout matrices; ``tvd_postselect_first``,
+the wrong order, for comparison), ``tvd_no_readout_error``, the raw TVD of the same device model
+with its readout errors removed (gate noise only: the best any readout mitigation can do, same
+shots), and ``tvd_floor``, the expected TVD of an exact sampler with as many accepted samples. ``--mitigation`` computes only these rows (and the newest devices' entries
+of ``advantage_summary["devices"]``); ``--merge FILE`` merges them into a committed JSON in place.
 """
 
 from __future__ import annotations
@@ -86,6 +100,7 @@ from qbrl.quantum.noise import (
     _gate_fidelity,
     empirical_distribution,
     fake_device,
+    fake_devices,
     measure_k,
     total_variation,
 )
@@ -191,7 +206,12 @@ ADVANTAGE_PROBLEMS = (
 )
 ADVANTAGE_QUICK = ("search:bits=3,noise=0.01,mix=1.0",)  # 10 qubits
 ADVANTAGE_GRID = (0.0, *(float(f"{e:.3g}") for e in np.geomspace(1e-5, 1e-2, 13)))
-ADVANTAGE_DEVICES = ("kingston", "fez", "torino")  # newest Heron first
+# the newest fake devices of qiskit-ibm-runtime 0.52 by processor_type and online_date
+# (qbrl.quantum.noise.fake_devices): Heron r3 FakeAachen (ibm_aachen, online 2026-02-11; also r3:
+# FakeBoston, FakePittsburgh) and Nighthawk r1 FakeBerlin (ibm_berlin, 2026-03-05; also FakeMiami and
+# FakeNighthawk, whose properties "are not intended to represent typical nighthawk error values")
+NEWEST_DEVICES = {"Heron r3": "aachen", "Nighthawk r1": "berlin"}
+ADVANTAGE_DEVICES = ("aachen", "berlin", "kingston", "fez", "torino")  # newest first
 AER_NOISE_MAX_QUBITS = 13
 AER_NOISE_E2 = (5e-4, 1e-3, 2e-3)  # around the calibrated budgets (~1e-3)
 AER_NOISE_E2_QUICK = (1e-3, 2e-3)
@@ -433,8 +453,14 @@ def aer_noise_probe(row: dict, *, shots: int = 4, e2: float = SUMMARY_E2, gen=No
             f"{len(AER_NOISE_E2)} errors would take about {hours:.1f} h, beyond this bench's ~15 minutes")
 
 
+def _processor(fake) -> str | None:
+    """"Heron r3" from a fake device's configuration ``processor_type``."""
+    pt = getattr(fake.configuration(), "processor_type", None) or {}
+    return f"{pt['family']} r{pt['revision']}" if pt.get("family") else None
+
+
 def device_entries(rows: list[dict], *, route_max_qubits: int = AER_NOISE_MAX_QUBITS,
-                   route_limit_s: float = 120.0) -> tuple[list[dict], str | None]:
+                   route_limit_s: float = 120.0, devices=None) -> tuple[list[dict], str | None]:
     """The fake IBM devices' median errors against every row's budget (and the routed CX per G for
     rows of at most ``route_max_qubits`` qubits); ``(entries, skipped_reason)``."""
     try:
@@ -443,10 +469,11 @@ def device_entries(rows: list[dict], *, route_max_qubits: int = AER_NOISE_MAX_QU
         return [], f"qiskit-ibm-runtime not installed ({exc}); pip install 'qbrl[ibm]'"
     entries = []
     spent = 0.0
-    for name in ADVANTAGE_DEVICES:
+    for name in (ADVANTAGE_DEVICES if devices is None else devices):
         fake = fake_device(name)
         ds = _device_spec(fake)
         e = {"name": type(fake).__name__, "device": fake.name, "num_qubits": int(fake.num_qubits),
+             "processor": _processor(fake),
              "median_2q_error": ds.error_2q, "median_1q_error": ds.error_1q, "median_readout_error": ds.readout,
              "within_budget": {r["problem"]: bool(r["error_budget_2q"] is not None and ds.error_2q <= r["error_budget_2q"])
                                for r in rows},
@@ -575,6 +602,167 @@ def run_advantage(problems, *, quick: bool, gen) -> tuple[list[dict], dict]:
     return cal_rows + aer_rows, summary
 
 
+# --- readout mitigation (issue 19) ------------------------------------------------------------
+
+MITIGATION_DEVICES = ("kingston", *NEWEST_DEVICES.values())
+MITIGATION_KS = (0, 1, 2, 3)
+MITIGATION_ACCEPTED, MITIGATION_CAP, MITIGATION_CAL_SHOTS = 8000, 1 << 17, 100_000
+MITIGATION_MODEL_E2 = (SUMMARY_E2,)
+
+
+def mitigation_rows(devices=MITIGATION_DEVICES, *, seed: int, accepted: int = MITIGATION_ACCEPTED,
+                    cap: int = MITIGATION_CAP, ks=MITIGATION_KS, model_e2=MITIGATION_MODEL_E2) -> list[dict]:
+    """Raw vs M3-mitigated posterior TVD on the chain at P(e) = 0.02 (see the module docstring)."""
+    from qbrl.quantum.mitigation import (
+        measured_physical_qubits,
+        mitigated_posterior,
+        readout_mitigator,
+        run_counts,
+    )
+
+    gen = np.random.default_rng(seed)
+    ddn = evidence_chain(SUMMARY_P)
+    belief, a, o = [0.5, 0.5], 0, 1
+    tpl = belief_update_template(ddn, a, o)
+    post = belief_update(ddn, ddn.validate_belief(belief), a, o)
+    p = BeliefQuery(ddn, belief, a, o, accepted=1).p_exact
+    backends = [(f"model e2={e2:g}", noisy_backend(spec=NoiseSpec.device_like(e2)), NoiseSpec.device_like(e2), None)
+                for e2 in model_e2]
+    for dev in devices:
+        be = noisy_backend(device=dev)
+        backends.append((type(be.noise).__name__, be, _device_spec(be.noise), _processor(be.noise)))
+    rows = []
+    for name, be, spec, proc in backends:
+        t0 = time.perf_counter()
+        clean = _without_readout_error(be)
+        target = be.qbrl_target
+        circs = {k: tpl.amplified(k, target=target) for k in ks}
+        measured = {k: measured_physical_qubits(c) for k, c in circs.items()}
+        qubits = sorted({q for m in measured.values() for q in m})
+        t_cal = time.perf_counter()
+        mit = readout_mitigator(be, qubits, calibration="shots", shots=MITIGATION_CAL_SHOTS, rng=gen)
+        mit_model = readout_mitigator(be, qubits, calibration="model")
+        t_cal = time.perf_counter() - t_cal
+        for k in ks:
+            t1 = time.perf_counter()
+            acc = max(float(acceptance_probability(k, p)), p)
+            shots = int(min(cap, math.ceil(accepted / acc)))
+            counts, circ = run_counts(tpl, k, belief, shots=shots, backend=be, rng=gen)
+            m = mitigated_posterior(tpl, counts, circuit=circ, mitigator=mit)
+            mm = mitigated_posterior(tpl, counts, circuit=circ, mitigator=mit_model)
+            mp = mitigated_posterior(tpl, counts, circuit=circ, mitigator=mit, order="accepted")
+            counts_clean, _ = run_counts(tpl, k, belief, shots=shots, backend=clean, target=target, rng=gen)
+            no_ro = mitigated_posterior(tpl, counts_clean, circuit=circ, mitigator=mit_model)
+            ops = circ.count_ops()
+            rows.append({
+                "device": name, "processor": proc, "backend": be.qbrl_label, "problem": f"chain-p{SUMMARY_P}",
+                "p": round(p, 6), "k": k, "median_2q_error": spec.error_2q, "median_readout_error": spec.readout,
+                "measured_qubits": list(m.qubits), "two_qubit_gates": int(sum(ops.get(g, 0) for g in ("cx", "cz", "ecr"))),
+                "shots": m.shots, "accepted": m.accepted, "seed": seed,
+                "acceptance_raw": m.acceptance_raw, "acceptance_mitigated": m.acceptance_mitigated,
+                "acceptance_ideal": float(acceptance_probability(k, p)),
+                "tvd_raw": total_variation(m.raw, post), "tvd_mitigated": total_variation(m.posterior, post),
+                "tvd_mitigated_model": total_variation(mm.posterior, post),
+                "tvd_postselect_first": total_variation(mp.posterior, post),
+                "tvd_no_readout_error": total_variation(no_ro.raw, post), "accepted_no_readout_error": no_ro.accepted,
+                "tvd_floor": _tvd_floor(post, m.accepted), "negative_mass": m.negative_mass,
+                "mitigation_overhead": m.mitigation_overhead, "calibration": "M3 independent, "
+                f"{MITIGATION_CAL_SHOTS} shots per state on the noisy simulator", "calibration_s": t_cal,
+                "wall_s": time.perf_counter() - t1,
+            })
+        rows[-1]["device_wall_s"] = time.perf_counter() - t0
+    return rows
+
+
+def _without_readout_error(be):
+    """The same noisy sampler without its readout errors (gate noise only): what perfect readout
+    mitigation could reach at best."""
+    from qiskit_aer import AerSimulator
+    from qiskit_aer.noise import NoiseModel
+    from qiskit_aer.primitives import SamplerV2 as AerSamplerV2
+
+    if isinstance(be.noise, NoiseSpec):
+        spec = be.noise
+        return noisy_backend(spec=NoiseSpec(spec.error_2q, spec.error_1q, 0.0))
+    sim = AerSimulator.from_backend(be.noise, noise_model=NoiseModel.from_backend(be.noise, readout_error=False))
+    return AerSamplerV2.from_backend(sim)
+
+
+def mitigation_summary(rows: list[dict]) -> dict:
+    """Per device: raw and mitigated TVD per k, their ratio, and the goal (halved at every k on
+    FakeKingston)."""
+    out = {}
+    for dev in dict.fromkeys(r["device"] for r in rows):
+        mine = sorted((r for r in rows if r["device"] == dev), key=lambda r: r["k"])
+        ratio = [r["tvd_raw"] / r["tvd_mitigated"] if r["tvd_mitigated"] > 0 else math.inf for r in mine]
+        out[dev] = {"processor": mine[0]["processor"], "median_2q_error": mine[0]["median_2q_error"],
+                    "median_readout_error": mine[0]["median_readout_error"],
+                    "k": [r["k"] for r in mine], "tvd_raw": [r["tvd_raw"] for r in mine],
+                    "tvd_mitigated": [r["tvd_mitigated"] for r in mine], "raw_over_mitigated": ratio,
+                    "tvd_no_readout_error": [r["tvd_no_readout_error"] for r in mine],
+                    "halved_at": [r["k"] for r, q in zip(mine, ratio) if q >= 2],
+                    "halved_at_every_k": bool(all(q >= 2 for q in ratio))}
+    king = out.get("FakeKingston")
+    return {"devices": out, "goal": "tvd_mitigated <= tvd_raw / 2 at every k = 0..3 on FakeKingston",
+            "goal_met": None if king is None else king["halved_at_every_k"]}
+
+
+def run_mitigation(*, seed: int) -> tuple[list[dict], dict, str | None]:
+    """``(mitigation rows, mitigation summary, skipped reason)``."""
+    try:
+        import mthree  # noqa: F401
+        import qiskit_ibm_runtime  # noqa: F401
+    except ImportError as exc:
+        return [], {}, f"{exc}; pip install 'qbrl[mitigation,ibm]'"
+    t0 = time.perf_counter()
+    rows = mitigation_rows(seed=seed)
+    summary = mitigation_summary(rows)
+    summary["wall_s"] = time.perf_counter() - t0
+    summary["devices_lookup"] = {label: [d["name"] for d in fake_devices(*label.split(" r"))]
+                                 for label in NEWEST_DEVICES}
+    return rows, summary, None
+
+
+def mitigation_config(seed: int, wall_s) -> dict:
+    import importlib.metadata as md
+
+    def version(name):
+        try:
+            return md.version(name)
+        except md.PackageNotFoundError:
+            return None
+
+    return {"seed": seed, "problem": f"chain-p{SUMMARY_P}", "ks": list(MITIGATION_KS),
+            "accepted_per_point": MITIGATION_ACCEPTED, "shot_cap": MITIGATION_CAP,
+            "calibration_shots": MITIGATION_CAL_SHOTS, "devices": list(MITIGATION_DEVICES),
+            "newest_devices": NEWEST_DEVICES, "model_error_2q": list(MITIGATION_MODEL_E2),
+            "mthree": version("mthree"), "qiskit_ibm_runtime": version("qiskit-ibm-runtime"),
+            "qiskit_aer": version("qiskit-aer"), "python": sys.version.split()[0], "wall_s": wall_s}
+
+
+def merge_mitigation(path: str, rows: list[dict], summary: dict, config: dict) -> dict:
+    """Merge the mitigation rows into the JSON at ``path`` (in place), and add the newest devices'
+    entries to its ``advantage_summary["devices"]``, computed from its own calibration rows (the
+    model, not a simulation: seconds). Returns the merged object."""
+    with open(path) as fh:
+        data = json.load(fh)
+    data["mitigation"], data["mitigation_summary"] = rows, summary
+    adv = [r for r in data.get("advantage_rows", []) if r.get("model") == "calibration"]
+    if adv and data.get("advantage_summary"):
+        new, _ = device_entries(adv, devices=tuple(NEWEST_DEVICES.values()))
+        names = {d["name"] for d in new}
+        old = [d for d in data["advantage_summary"].get("devices", []) if d["name"] not in names]
+        procs = {d["name"]: f"{d['family']} r{d['revision']}" for d in fake_devices() if d["family"]}
+        for d in old:  # entries of an earlier run: add their processor type (from the configuration)
+            d.setdefault("processor", procs.get(d["name"]))
+        data["advantage_summary"]["devices"] = new + old
+    data.setdefault("config", {})["mitigation"] = config
+    with open(path, "w") as fh:
+        json.dump(data, fh, indent=1)
+        fh.write("\n")
+    return data
+
+
 def draw(rows, path: str) -> None:
     import matplotlib
 
@@ -625,8 +813,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--problems", default=None,
                     help='advantage rows\' problems, "spec;spec;..." (default: the 13-19-qubit advantage-map '
                          'problems; --quick: search:bits=3,noise=0.01,mix=1.0); "" skips them')
+    ap.add_argument("--mitigation", action="store_true",
+                    help="compute only the readout-mitigation rows (about 5 minutes); with --merge FILE, merge them "
+                         "into that JSON in place")
+    ap.add_argument("--merge", default=None, help="with --mitigation: the committed JSON to merge the rows into")
     args = ap.parse_args(argv)
+    if args.merge and not args.mitigation:
+        ap.error("--merge needs --mitigation")
     t0 = time.perf_counter()
+    if args.mitigation:
+        m_rows, m_summary, skipped = run_mitigation(seed=args.seed)
+        if skipped:
+            print(f"mitigation skipped: {skipped}", file=sys.stderr)
+            return 1
+        config = mitigation_config(args.seed, time.perf_counter() - t0)
+        if args.merge:
+            merge_mitigation(args.merge, m_rows, m_summary, config)
+        out = {"mitigation": m_rows, "mitigation_summary": m_summary, "config": {"mitigation": config}}
+        print(json.dumps(out if args.json else {"mitigation_summary": m_summary}, indent=1))
+        return 0
     gen = np.random.default_rng(args.seed)
     accepted = args.accepted or (1500 if args.quick else 20_000)
     cap = 1 << (15 if args.quick else 19)
@@ -654,15 +859,21 @@ def main(argv: list[str] | None = None) -> int:
     else:
         problems = tuple(s.strip() for s in args.problems.split(";") if s.strip())
     adv_rows, adv_summary = run_advantage(problems, quick=args.quick, gen=gen) if problems else ([], {})
+    m_rows, m_summary, m_skipped = ([], {}, "not in --quick") if args.quick else run_mitigation(seed=args.seed)
+    if m_skipped:
+        m_summary = {"skipped": m_skipped}
     out = {
         "rows": rows,
         "summary": summarize(rows),
         "advantage_rows": adv_rows,
         "advantage_summary": adv_summary,
+        "mitigation": m_rows,
+        "mitigation_summary": m_summary,
         "config": {"quick": args.quick, "accepted_per_point": accepted, "shot_cap": cap, "seed": args.seed,
                    "noise": "NoiseSpec.device_like(e2): e1 = e2/10, readout = 5*e2", "devices": devices,
                    "advantage_problems": list(problems), "advantage_grid": list(ADVANTAGE_GRID),
                    "python": sys.version.split()[0], "platform": platform.platform(),
+                   "mitigation": mitigation_config(args.seed, m_summary.get("wall_s")),
                    "wall_s": time.perf_counter() - t0},
     }
     if args.png:

@@ -26,7 +26,7 @@ __all__ = ["HELP", "add_arguments", "run", "add_common_arguments", "agent_option
 # the choices of the flags (tests check them against qbrl.experiments and qbrl.quantum)
 AGENT_KINDS = ("exact", "filter", "classical", "weighted", "proposal", "quantum", "emulated")
 BACKENDS = ("aer", "aer-mps", "ideal", "statevector")
-SCHEDULES = ("exponential", "warm", "optimal", "oracle", "noise-aware")
+SCHEDULES = ("exponential", "warm", "optimal", "oracle", "noise-aware", "adaptive")
 RESULTS_DOC = "docs/results.md"
 
 
@@ -63,6 +63,9 @@ def add_common_arguments(p: argparse.ArgumentParser, *, runs: int) -> None:
                    help="n: direct samples per expected reward (default: --samples; 0 = exact)")
     p.add_argument("--observation-samples", type=int, default=None,
                    help="m: direct samples per observation distribution (default: --samples; 0 = exact)")
+    p.add_argument("--observation", default=None, choices=("direct", "exact", "shots"),
+                   help="P(o | b, a) of the tree: direct (m samples, the default), exact, or shots (from the "
+                        "belief updates' own shots, no samples of its own; classical and quantum agents)")
     p.add_argument("--budget", type=_budget, default=None,
                    help="queries per belief update (an int, or 'auto' = ceil(l / P̂(o)))")
     p.add_argument("--steps", type=int, default=50, help="steps per run (default 50)")
@@ -115,6 +118,8 @@ def agent_options(args: argparse.Namespace, ddn: DynamicDecisionNetwork | None =
         "schedule": schedule, "reward_samples": args.reward_samples,
         "observation_samples": args.observation_samples, "threads": args.threads,
     }
+    if getattr(args, "observation", None) is not None:
+        opts["observation"] = args.observation
     if getattr(args, "memory_limit", None) is not None:
         from ..guards import parse_bytes
 

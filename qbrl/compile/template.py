@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 from qiskit import ClassicalRegister, QuantumCircuit, QuantumRegister
+from qiskit.circuit import Parameter
 
 from ..exact import evidence_probability
 from ..guards import check_circuit_size, check_grover_power
@@ -348,6 +349,92 @@ class BeliefUpdateTemplate(QueryTemplate):
         if tgt.routed:
             raise ValueError("grover_pieces: a routed device target composes G as a whole; use amplified(k)")
         return self._piece("B", tgt, opt), self._piece("G", tgt, opt)
+
+    # ------------------------------------------------------------------ fixed-point circuits
+    _PHI_0, _PHI_E = Parameter("phi_0"), Parameter("phi_e")
+
+    def _phased(self) -> tuple[Pieces, Pieces]:
+        """``S_0(φ_0)`` and ``S_e(φ_e)`` with their phases as Parameters: transpiled once per
+        target and level, then bound per phase (no transpilation per phase list)."""
+        lay, anc = self.layout, self.layout.ancilla is not None
+        s0 = self.cache.get(self.ddn, ("S_0(phi)", lay.variables, anc),
+                            lambda: Pieces(zero_reflection(lay, phase=self._PHI_0, name="S_0(phi)")))
+        se = self.cache.get(self.ddn, ("S_e(phi)", lay.variables, anc, self.observation),
+                            lambda: Pieces(evidence_oracle(lay, self.evidence, phase=self._PHI_E, name="S_e(phi)")))
+        return s0, se
+
+    def phased_iterate(self, phase_0: float, phase_e: float, *, target: Any = None, opt: int = 1) -> QuantumCircuit:
+        """``G(a, b) = -B S_0(a) B† S_e(b)`` from transpiled pieces (S_e(b), B†, S_0(a), B; global
+        phase π, so ``G(π, π)`` is the operator of :attr:`G`); belief Parameters free. For a
+        routed target the pieces are basis-only (the measured circuit is routed as a whole)."""
+        tgt, opt = as_target(target), check_opt(opt)
+        base = tgt.basis_only() if tgt.routed else tgt
+        s0, se = self._phased()
+        n = self.layout.num_qubits
+        g = QuantumCircuit(n, name=f"G({phase_0:.4g},{phase_e:.4g})")
+        for piece in (se.piece(base, opt).assign_parameters({self._PHI_E: float(phase_e)}),
+                      self.part.piece("B_dg", base, opt),
+                      s0.piece(base, opt).assign_parameters({self._PHI_0: float(phase_0)}),
+                      self.part.piece("B", base, opt)):
+            g.compose(piece, qubits=range(n), inplace=True, copy=False)
+        g.global_phase += math.pi
+        return g
+
+    @staticmethod
+    def _check_phases(phases: Any) -> tuple[tuple[float, float], ...]:
+        out = tuple((float(a), float(b)) for a, b in phases)
+        if not all(math.isfinite(a) and math.isfinite(b) for a, b in out):
+            raise ValueError("fixed-point phases must be finite")
+        return out
+
+    def fixed_point(self, phases: Any, *, target: Any = None, opt: int = 1) -> QuantumCircuit:
+        """``B · G(a_1, b_1) · … · G(a_l, b_l)`` (G(a_1, b_1) applied first), then measurement of
+        the query and evidence qubits into ``"meas"``: the fixed-point circuit of
+        :mod:`qbrl.quantum.fixed_point` (``FixedPointCircuit.phases`` gives the ``(a_j, b_j)``:
+        the phases of S_0 and S_e). ``l`` iterates apply B and B† 2l + 1 times. Cached per
+        ``(phases, target, opt)``; all phases π give the operator of :meth:`amplified` (l)."""
+        phases = self._check_phases(phases)
+        tgt, opt = as_target(target), check_opt(opt)
+        key = ("fixed_point", phases, tgt.key, opt)
+        if key not in self._circuits:
+            base = tgt.basis_only() if tgt.routed else tgt
+            b = self._piece("B", base, opt)
+            if phases:
+                check_grover_power(len(phases), instructions_per_iteration=len(self._piece("G", base, opt).data))
+            gs = [self.phased_iterate(a, e, target=base, opt=opt) for a, e in phases]
+            self._circuits[key] = self._measure([b] + gs, tgt, opt, f"FP^{len(phases)}")
+        return self._circuits[key]
+
+    def fixed_point_resources(self, iterations: int, *, target: Any = None, opt: int = 1,
+                              phases: Any = None) -> Resources:
+        """:class:`Resources` of the measured fixed-point circuit with ``iterations`` iterates,
+        composed from the pieces' profiles (the phased pieces are Parameter-bound, so every phase
+        list of that length costs the same); for a routed target the circuit of ``phases`` is
+        counted as built."""
+        n_it = _check_k(iterations)
+        tgt, opt = as_target(target), check_opt(opt)
+        if tgt.routed:
+            if phases is None or len(phases) != n_it:
+                raise ValueError("a routed target counts the built circuit: pass its phases")
+            return count(self.fixed_point(phases, target=tgt, opt=opt))
+        key = ("fixed_point", n_it, tgt.key, opt)
+        if key in self._profiles:
+            return self._profiles[key]
+        s0, se = self._phased()
+        m = self._measure_profile()
+        b = self.part.profile("B", tgt, opt).padded(m.wires)
+        g = (se.profile(tgt, opt).then(self.part.profile("B_dg", tgt, opt)).then(s0.profile(tgt, opt))
+             .then(self.part.profile("B", tgt, opt))).padded(m.wires)
+        depth, depth2 = powers_depths(b, g, m, n_it)[n_it]
+        ops = dict(b.ops)
+        for name, v in g.ops.items():
+            ops[name] = ops.get(name, 0) + n_it * v
+        for name, v in m.ops.items():
+            ops[name] = ops.get(name, 0) + v
+        touched = b.touched | m.touched | (g.touched if n_it else frozenset())
+        r = Resources(ops, sum(ops.values()), b.cx + n_it * g.cx + m.cx, depth, depth2, len(touched))
+        self._profiles[key] = r
+        return r
 
     @property
     def measured_qubits(self) -> tuple[int, ...]:

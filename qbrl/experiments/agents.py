@@ -128,13 +128,16 @@ def make_agent(
     threads: int | None = None,
     memory_limit: Any = None,
     max_tree_size: int | None = None,
+    observation: str | None = None,
 ) -> Agent:
     """An agent of ``kind`` (see the module docstring).
 
     ``samples`` is l (accepted samples per belief update); ``reward_samples`` (n) and
     ``observation_samples`` (m) default to ``samples``; 0 makes that estimator exact. ``threads``
     caps Aer's threads for the quantum agent, ``memory_limit`` its simulated statevector (bytes or
-    ``"16GiB"``); ``max_tree_size`` overrides the planner's tree-size limit.
+    ``"16GiB"``); ``max_tree_size`` overrides the planner's tree-size limit. ``observation``:
+    ``None`` (direct with m samples, exact when m = 0), ``"direct"``, ``"exact"`` or ``"shots"``
+    (P̂(o | b, a) from the belief updates' own shots; classical and quantum agents only).
     """
     if kind not in AGENT_KINDS:
         raise ValueError(f"unknown agent {kind!r}; choose from {AGENT_KINDS}")
@@ -147,9 +150,18 @@ def make_agent(
     for what, v in (("samples", samples), ("reward_samples", n), ("observation_samples", m)):
         if isinstance(v, bool) or int(v) != v or v < 0 or (what == "samples" and v < 1):
             raise ValueError(f"{what} must be a {'positive' if what == 'samples' else 'non-negative'} int, got {v!r}")
-    counts = {"reward": n or None, "observation": m or None, "belief": samples}
+    if observation is None:
+        observation = "direct" if m else "exact"
+    if observation not in ("direct", "exact", "shots"):
+        raise ValueError(f"observation must be 'direct', 'exact' or 'shots', got {observation!r}")
+    if observation == "shots" and kind not in ("classical", "quantum"):
+        raise ValueError(f"observation='shots' reads P(o | b, a) from rejection sampling's shots: the {kind} "
+                         "agent has none (use a classical or quantum agent)")
+    if observation == "direct" and not m:
+        raise ValueError("observation='direct' needs observation_samples >= 1")
+    counts = {"reward": n or None, "observation": m if observation == "direct" else None, "belief": samples}
     common = dict(discount=discount, reward="direct" if n else "exact",
-                  observation="direct" if m else "exact", samples=counts, max_queries=max_queries, **tree)
+                  observation=observation, samples=counts, max_queries=max_queries, **tree)
     if kind == "emulated":
         if budget is not None:
             raise ValueError("the emulated agent gets round(l · c_l/q_l) samples; it takes no query budget")

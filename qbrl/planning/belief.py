@@ -299,7 +299,7 @@ class QuantumRejection:
             spent[i] = st.queries
         # Σ over shots of resources(B·G^k) per query, composed (no circuit built); the batch's gates sum them
         cache = getattr(self.executor, "cache", None)
-        gates = [executed_resources(qr, r.stats, cache=cache) for qr, r in zip(queries, results)]
+        gates = [executed_resources(qr, r.stats, cache=cache, schedule=self.schedule) for qr, r in zip(queries, results)]
         parts = tuple(replace(r.stats, cx=g.cx) for r, g in zip(results, gates))
         return _batch(beliefs, node, counts, spent, parts, Resources.weighted_sum((1, g) for g in gates), t0,
                       self.name)

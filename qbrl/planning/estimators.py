@@ -47,6 +47,7 @@ __all__ = [
     "observation_estimates",
     "belief_updates",
     "auto_budgets",
+    "shot_probabilities",
     "merge_stats",
     "empty_resources",
     "add_resources",
@@ -150,6 +151,34 @@ def observations(
                 joint = np.ravel_multi_index(tuple(x[:, cols].T), ddn.observation_shape)
                 est[i, a] = np.bincount(joint, minlength=n_obs) / m
     return est, k * A * m, time.perf_counter() - t0
+
+
+def shot_probabilities(batch: BeliefBatch, node: np.ndarray, action: np.ndarray, observation: np.ndarray,
+                       shape: tuple[int, ...]) -> np.ndarray:
+    """P̂(o | b, a) ``shape (k, A, O)`` from the shots of the belief updates ``batch`` for the
+    queries ``(node[i], action[i], observation[i])`` (observation="shots").
+
+    A rejection-sampling update for (b, a, o) accepts a shot with probability sin²((2k+1)θ),
+    sin²θ = P(o | b, a), so its shots give the maximum-likelihood P̂(o | b, a)
+    (:func:`qbrl.quantum.estimate_p`; classical rejection: accepted / draws). The updates of one
+    (b, a) estimate each of its observations separately, so their MLEs need not sum to 1; they
+    are normalised over o (an (b, a) whose MLEs are all 0, e.g. budgets that accepted nothing,
+    keeps zeros). Observations without an update (impossible ones) get 0.
+    """
+    from ..quantum.estimate import estimate_p_counts, shot_counts  # planning sits above quantum
+
+    raw = np.zeros(node.size)
+    for i in range(node.size):
+        if batch.parts:
+            raw[i] = estimate_p_counts(*shot_counts(batch.parts[i])).p
+        else:  # the vectorised classical path: k = 0 draws only
+            n, a = int(batch.queries[i]), int(batch.accepted[i])
+            raw[i] = a / n if n else 0.0
+    p = np.zeros(shape)
+    p[node, action, observation] = np.nan_to_num(raw)
+    total = p.sum(axis=2, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, p / total, 0.0)
 
 
 def _draw_states(beliefs: np.ndarray, shape: tuple[int, ...], gen: np.random.Generator,

@@ -37,6 +37,7 @@ from .estimators import (
     observation_estimates,
     observations,
     rewards,
+    shot_probabilities,
 )
 from .records import KINDS, PlanRecord, UpdateLog, tree_factors
 from .tables import RowSampler, dense_tables
@@ -44,7 +45,8 @@ from .tables import RowSampler, dense_tables
 __all__ = ["LookaheadPlanner", "BeliefUpdate", "REWARD_METHODS", "OBSERVATION_METHODS", "BELIEF_METHODS"]
 
 REWARD_METHODS = ("exact", "direct")
-OBSERVATION_METHODS = ("exact", "direct")
+OBSERVATION_METHODS = ("exact", "direct", "shots")
+SHOT_ESTIMATORS = ("quantum", "classical")  # belief updates whose shots estimate P(o | b, a)
 BELIEF_METHODS = ("exact", "classical", "weighted", "proposal", "quantum")
 TIE_TOL = 1e-9
 QUANTUM_BACKENDS = ("aer", "aer-mps", "ideal", "statevector")
@@ -83,7 +85,13 @@ class LookaheadPlanner:
     ----------
     ddn: the network. horizon: H >= 1. discount: γ, ``None`` for the network's own.
     reward: "exact" or "direct" (mean of n direct samples).
-    observation: "exact" or "direct" (frequencies of m direct samples).
+    observation: "exact", "direct" (frequencies of m direct samples) or "shots": P̂(o | b, a) from
+        the belief updates' own shots, no sample of its own (:func:`shot_probabilities`; needs a
+        rejection-sampling belief estimator, "quantum" or "classical"). The tree then has a belief
+        update for every observation possible under (b, a) (the support, from the same cheap
+        check that refuses impossible evidence), and each update's acceptance likelihood gives
+        the MLE of its P(o | b, a) (:func:`qbrl.quantum.estimate_p`); the MLEs of one (b, a)
+        are normalised over o.
     belief: "exact", "classical" (rejection sampling), "weighted" (likelihood weighting: l is
         the effective sample size to reach, and the update is the self-normalised weighted
         histogram of its particles, which the tree's deeper nodes and the agent use as their
@@ -147,6 +155,11 @@ class LookaheadPlanner:
             belief, backend=backend, schedule=schedule, memory_limit=memory_limit,
                                                                 threads=self.threads)
         belief = self.estimator.name
+        if observation == "shots" and belief not in SHOT_ESTIMATORS:
+            raise ValueError(f"observation='shots' reads P(o | b, a) from rejection sampling's shots: it needs "
+                             f"belief in {SHOT_ESTIMATORS}, got {belief!r}")
+        if observation == "shots" and budget == "auto":
+            raise ValueError("budget='auto' needs P̂(o | b, a) before the update; observation='shots' has it after")
         self.reward, self.observation, self.belief = reward, observation, belief
         if budget is not None and budget != "auto":  # before the samples check, which names samples=
             try:
@@ -226,23 +239,36 @@ class LookaheadPlanner:
             if d == self.horizon - 1:
                 levels.append((r_hat, None, None))
                 break
-            p_hat, q, w = observations(ddn, tables, beliefs, m=m, gen=gen, states=states)
-            spent["observation"][0] += q
-            spent["observation"][1] += w
+            if self.observation == "shots":
+                p_exact = observations(ddn, tables, beliefs, m=None, gen=gen)[0]
+                node, act, obs = np.nonzero(p_exact > 0)  # the support: every possible observation
+                p_true = p_exact[node, act, obs]
+                batch = self.estimator.updates(
+                    ddn, tables, beliefs, node, act, obs,
+                    accepted=None if self.budget is not None else self.samples["belief"],
+                    budgets=self._budgets(p_true), p_estimates=None, gen=gen,
+                    max_queries=self.max_queries, states=states,
+                )
+                p_hat = shot_probabilities(batch, node, act, obs, p_exact.shape)
+                p_branch = p_hat[node, act, obs]
+            else:
+                p_hat, q, w = observations(ddn, tables, beliefs, m=m, gen=gen, states=states)
+                spent["observation"][0] += q
+                spent["observation"][1] += w
+                node, act, obs = np.nonzero(p_hat > 0)
+                p_branch = p_hat[node, act, obs]
+                if self.observation == "exact":
+                    p_true = p_branch
+                else:
+                    p_true = observations(ddn, tables, beliefs, m=None, gen=gen)[0][node, act, obs]
+                batch = self.estimator.updates(
+                    ddn, tables, beliefs, node, act, obs,
+                    accepted=None if self.budget is not None else self.samples["belief"],
+                    budgets=self._budgets(p_branch), p_estimates=p_branch, gen=gen,
+                    max_queries=self.max_queries, states=states,
+                )
             if d == 0:
                 root_obs = p_hat[0]
-            node, act, obs = np.nonzero(p_hat > 0)
-            p_branch = p_hat[node, act, obs]
-            if self.observation == "exact":
-                p_true = p_branch
-            else:
-                p_true = observations(ddn, tables, beliefs, m=None, gen=gen)[0][node, act, obs]
-            batch = self.estimator.updates(
-                ddn, tables, beliefs, node, act, obs,
-                accepted=None if self.budget is not None else self.samples["belief"],
-                budgets=self._budgets(p_branch), p_estimates=p_branch, gen=gen,
-                max_queries=self.max_queries, states=states,
-            )
             batches.append(batch)
             child = np.full(p_hat.shape, -1, dtype=np.int64)
             child[node, act, obs] = np.arange(node.size)
@@ -303,7 +329,7 @@ class LookaheadPlanner:
         b = ddn.validate_belief(belief).reshape(1, -1)
         a, o = ddn.action_index(action), ddn.observation_index(observation)
         obs_stats = SamplingStats()
-        if self.belief != "exact" and p_estimate is None:
+        if self.belief != "exact" and p_estimate is None and self.observation != "shots":
             p_all, obs_stats = observation_estimates(ddn, tables, b, m=self.samples["observation"], gen=gen)
             p_estimate = float(p_all[0, a, o])
         if p_estimate is not None and p_estimate <= 0:

@@ -8,6 +8,7 @@ Grover power k of every attempt (:mod:`qbrl.quantum.schedules`); costs are recor
 
 from __future__ import annotations
 
+from .adaptive import Adaptive
 from .aer import AerExecutor
 from .backends import (
     Executor,
@@ -26,11 +27,15 @@ from .engine import (
     rejection_sample,
     sample_many,
 )
+from .estimate import PEstimate, estimate_p
+from .fixed_point import FixedPoint
+from .mitigation import mitigated_posterior
 from .noise import NoiseCalibration, NoiseSpec, calibrate, noisy_backend, total_variation
 from .queries import executed_resources
 from .schedules import Exponential, Fixed, NoiseAware, Optimal, Schedule, Warm, make_schedule
 
 __all__ = [
+    "Adaptive",
     "AerExecutor",
     "Executor",
     "IdealExecutor",
@@ -44,18 +49,22 @@ __all__ = [
     "DEFAULT_MAX_QUERIES",
     "Exponential",
     "Fixed",
+    "FixedPoint",
     "NoiseAware",
     "NoiseCalibration",
     "NoiseSpec",
     "Optimal",
+    "PEstimate",
     "Schedule",
     "Warm",
     "acceptance_probability",
     "calibrate",
     "cost_limit",
+    "estimate_p",
     "executed_resources",
     "expected_cost",
     "make_schedule",
+    "mitigated_posterior",
     "noisy_backend",
     "optimal_k",
     "rejection_sample",

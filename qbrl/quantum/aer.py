@@ -356,7 +356,7 @@ class AerExecutor(CircuitExecutor):
 
     def run(self, groups, gen):
         tpls = [self.template(g.query) for g in groups]
-        lad = [self._use_ladder(t) for t in tpls]
+        lad = [self._use_ladder(t) and g.circuit is None for t, g in zip(tpls, groups)]  # ladders hold B·G^k
         if not any(lad):
             return self._run_counts(groups, gen)
         if all(lad):

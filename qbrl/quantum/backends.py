@@ -55,12 +55,16 @@ BACKENDS = ("aer", "aer-mps", "ideal", "statevector")
 
 
 class Group:
-    """Attempts of one round that share (template, k, belief): ``shots`` shots of one circuit."""
+    """Attempts of one round that share (template, k, belief): ``shots`` shots of one circuit.
 
-    __slots__ = ("query", "k", "belief_key", "shots")
+    ``circuit``: None for B·G^k, or the circuit that runs instead, recorded at k (a
+    :class:`~qbrl.quantum.fixed_point.FixedPointCircuit`: ``success(p)``, ``phases``)."""
 
-    def __init__(self, query, k: int, belief_key: bytes, shots: int):
+    __slots__ = ("query", "k", "belief_key", "shots", "circuit")
+
+    def __init__(self, query, k: int, belief_key: bytes, shots: int, circuit=None):
         self.query, self.k, self.belief_key, self.shots = query, k, belief_key, shots
+        self.circuit = circuit
 
 
 @dataclass(frozen=True)
@@ -142,9 +146,10 @@ class IdealExecutor:
                 self._fill([q])
                 law = self._law[key]
             p, post = law[0], law[1]
-            acc = self._acc.get((p, g.k))
+            acc = self._acc.get((p, g.k, g.circuit))
             if acc is None:
-                acc = self._acc[(p, g.k)] = float(acceptance_probability(g.k, p))
+                acc = self._acc[(p, g.k, g.circuit)] = float(
+                    acceptance_probability(g.k, p) if g.circuit is None else g.circuit.success(p))
             accept = gen.random(g.shots) < acc
             shape = q.ddn.state_shape
             values = np.zeros((g.shots, len(shape)), dtype=np.int64)
@@ -195,10 +200,12 @@ class CircuitExecutor:
         pubs: dict[tuple, dict] = {}
         for i, g in enumerate(groups):
             tpl = self.template(g.query)
-            key = (id(tpl), g.k)
+            key = (id(tpl), g.k, g.circuit)
             e = pubs.get(key)
             if e is None:
-                e = pubs[key] = {"tpl": tpl, "circ": tpl.amplified(g.k, target=self.target, opt=self.opt),
+                circ = (tpl.amplified(g.k, target=self.target, opt=self.opt) if g.circuit is None
+                        else tpl.fixed_point(g.circuit.phases, target=self.target, opt=self.opt))
+                e = pubs[key] = {"tpl": tpl, "circ": circ,
                                  "queries": [], "rows": {}, "members": []}
             bk = g.belief_key if e["circ"].num_parameters else b""  # no belief qubits: one row
             if bk not in e["rows"]:
@@ -287,14 +294,25 @@ class StatevectorExecutor(SamplerExecutor):
 
 
 def make_executor(backend: Any = "aer", *, target: Any = None, opt: int = 1, threads: int | None = None,
-                  cache: CompileCache | None = None, memory_limit: Any = None) -> Executor:
+                  cache: CompileCache | None = None, memory_limit: Any = None, options: Any = None) -> Executor:
     """An executor for ``backend``: "aer", "aer-mps" (Aer's matrix-product-state method: exact,
     and faster on the weakly entangled circuits of factored networks), "ideal", "statevector", a
     ``BaseSamplerV2`` or an :class:`Executor` (returned as is). Called once, where a name enters
     the program.
 
     ``memory_limit`` caps the statevector a simulator may hold (:mod:`qbrl.guards`); a user
-    sampler other than Aer's or Qiskit's statevector one (a device) is not limited."""
+    sampler other than Aer's or Qiskit's statevector one (a device) is not limited. ``options``
+    (a ``BaseSamplerV2`` only): set on the sampler first, checked by name (e.g. qiskit-ibm-runtime's
+    ``{"twirling": {"enable_gates": True}, "dynamical_decoupling.enable": True}``; see
+    :func:`qbrl.quantum.sampler_options.apply_sampler_options`)."""
+    if options is not None:
+        from qiskit.primitives import BaseSamplerV2
+
+        from .sampler_options import apply_sampler_options
+
+        if not isinstance(backend, BaseSamplerV2):
+            raise ValueError(f"options= sets the options of a SamplerV2 backend; {backend!r} is not one")
+        apply_sampler_options(backend, options)
     if isinstance(backend, (IdealExecutor, CircuitExecutor)) or (
             not isinstance(backend, str) and isinstance(backend, Executor)):
         return backend

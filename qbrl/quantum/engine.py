@@ -75,6 +75,7 @@ class _Run:
         self.max_queries = max_queries
         self.queries = self.shots = self.iters = self.jobs = self.pubs = 0
         self.hist: dict[int, int] = {}
+        self.acc_k: dict[int, int] = {}  # accepted shots per k (the likelihood of P(e), with hist)
         self.samples: list[np.ndarray] = []
         self.n_acc = 0
         self.key = q.belief_key
@@ -94,7 +95,7 @@ class _Run:
         return SamplingStats(
             queries=self.queries, accepted=self.n_acc, shots=self.shots, grover_iterations=self.iters,
             sampler_jobs=self.jobs, circuits=self.pubs, wall_s=wall, k_histogram=self.hist, backend=backend,
-            simulation_s=min(sim, wall),
+            simulation_s=min(sim, wall), k_accepted=self.acc_k,
         )
 
     def result(self) -> np.ndarray:
@@ -144,14 +145,19 @@ def _plan_stream(r: _Run, sched) -> _Item | None:
     if pending == 0:
         return None
     cost = 2 * sk + 1
+    cap = _MAX_STREAM
+    limit = getattr(sched, "stream_limit", None)  # a schedule that re-plans k per round caps its rounds
+    if limit is not None:
+        cap = max(1, min(cap, int(limit(r.state))))
     if r.left is not None:
-        n = min(r.left // cost, _MAX_STREAM)
+        n = min(r.left // cost, cap)
         if n == 0:
             return None  # the remainder is spent slot-wise with clipped k
     else:
-        acc = r.acc_estimate(sk)
+        predicted = getattr(sched, "stream_acceptance", None)  # the schedule's own prediction first
+        acc = (predicted(r.state) if predicted is not None else None) or r.acc_estimate(sk)
         n = math.ceil(1.2 * pending / acc) + 8 if acc else pending * 2 ** min(r.stream_rounds, 12)
-        n = min(n, _MAX_STREAM, max(1, (r.max_queries - r.queries) // cost))
+        n = min(n, cap, max(1, (r.max_queries - r.queries) // cost))
     r.stream_rounds += 1
     return _Item(np.full(n, sk, dtype=np.int64), None, True)
 
@@ -228,17 +234,22 @@ def _finish_ahead(r: _Run, sched, item: _Item, success: np.ndarray, vals: np.nda
     hit = succ.any(axis=1)
     first = np.where(hit, succ.argmax(axis=1), d - 1)  # index of the last attempt that counts
     used = np.arange(d)[None, :] <= first[:, None]
-    _charge(r, item.k.reshape(-1, d)[used])
+    rows = np.flatnonzero(hit)
+    _charge(r, item.k.reshape(-1, d)[used], accepted_k=item.k.reshape(-1, d)[rows, first[rows]])
     if hit.any():
-        rows = np.flatnonzero(hit)
         r.samples.append(vals.reshape(-1, d, vals.shape[1])[rows, first[rows]])
         r.n_acc += int(rows.size)
     sched.update_ahead(r.state, item.idx, np.where(hit, first, d), hit)
     r.active[item.idx[hit]] = False
 
 
-def _charge(r: _Run, k: np.ndarray, counts: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+def _charge(r: _Run, k: np.ndarray, counts: tuple[np.ndarray, np.ndarray] | None = None,
+            accepted_k: np.ndarray | None = None) -> None:
+    """Charge the shots at powers ``k``; ``accepted_k``: the powers of those that accepted."""
     ks, cs = _counts(k) if counts is None else counts
+    if accepted_k is not None and accepted_k.size:
+        for kv, c in zip(*(v.tolist() for v in _counts(accepted_k))):
+            r.acc_k[kv] = r.acc_k.get(kv, 0) + c
     r.shots += int(k.size)
     iters = int((ks * cs).sum())
     r.iters += iters
@@ -264,14 +275,14 @@ def _finish_stream(r: _Run, sched, item: _Item, success: np.ndarray, vals: np.nd
     sched.update_stream(r.state, used, int(hits.size))
     r.tries += used
     r.hits += int(hits.size)
-    _charge(r, item.k[:used])
+    _charge(r, item.k[:used], accepted_k=item.k[hits])
     if hits.size:
         r.samples.append(vals[hits])
         r.n_acc += int(hits.size)
 
 
 def _finish_slots(r: _Run, sched, item: _Item, success: np.ndarray, vals: np.ndarray) -> None:
-    _charge(r, item.k, (item.ks, item.cs))
+    _charge(r, item.k, (item.ks, item.cs), accepted_k=item.k[success])
     if success.any():
         r.samples.append(vals[success])
         r.n_acc += int(success.sum())
@@ -327,6 +338,7 @@ def sample_many(
     executor = make_executor(backend, target=target, opt=opt, threads=threads, cache=cache, memory_limit=memory_limit)
     executor.prepare(queries)
     ahead = bool(getattr(executor, "lookahead", False))
+    circuit_for = getattr(sched, "circuit_for", None)  # fixed-point: the circuit run at k, else B·G^k
     runs = [_Run(q, sched, max_queries) for q in queries]
     for r in runs:  # guard: refuse at once what even the best schedule cannot do within max_queries
         check_expected_queries(r.q.p_exact, r.q.accepted, max_queries, label=r.q.label,
@@ -353,7 +365,7 @@ def sample_many(
                 key = base + (kv, r.key)
                 g = groups.get(key)
                 if g is None:
-                    g = groups[key] = Group(r.q, kv, r.key, 0)
+                    g = groups[key] = Group(r.q, kv, r.key, 0, circuit_for(kv) if circuit_for else None)
                 g.shots += c
         if not plan:
             break
@@ -424,10 +436,11 @@ def rejection_sample(
     order, the same convention as :func:`qbrl.sampling.rejection_sample`.
     """
     q = BeliefQuery(ddn, belief, action, observation, accepted=accepted, budget=budget, p_estimate=p_estimate)
+    schedule = make_schedule(schedule)
     [(samples, stats)] = sample_many(
         [q], schedule=schedule, backend=backend, rng=rng, max_queries=max_queries, **options
     )
     gates = executed_resources(q, stats, target=options.get("target", getattr(backend, "target", None)),
                                opt=options.get("opt", getattr(backend, "opt", 1)),
-                               cache=options.get("cache", getattr(backend, "cache", None)))
+                               cache=options.get("cache", getattr(backend, "cache", None)), schedule=schedule)
     return samples, replace(stats, cx=gates.cx)

@@ -43,6 +43,7 @@ __all__ = [
     "KPoint",
     "noisy_backend",
     "fake_device",
+    "fake_devices",
     "parse_noise",
     "backend_from_noise",
     "noisy_options",
@@ -161,6 +162,41 @@ def fake_device(name: str):
     known = sorted(n[4:].lower().removesuffix("v2") for n in dir(fake_provider)
                    if n.startswith("Fake") and n[4:5].isupper() and "Provider" not in n)
     raise ValueError(f"unknown fake device {name!r}; known: {', '.join(known)}")
+
+
+def fake_devices(family: str | None = None, revision: Any = None) -> list[dict]:
+    """The fake IBM devices of qiskit-ibm-runtime, newest first (by the real device's
+    ``online_date``), read from each one's configuration file without building it: ``name``
+    (``FakeAachen``), ``backend_name`` (``ibm_aachen``), ``family`` and ``revision`` (the
+    configuration's ``processor_type``: "Heron" "3", "Nighthawk" "1", ...), ``num_qubits`` and
+    ``online_date``. ``family`` / ``revision`` filter (case-insensitive). Needs the ``ibm`` extra."""
+    import json
+    import os
+
+    try:
+        from qiskit_ibm_runtime import fake_provider
+        from qiskit_ibm_runtime.fake_provider.fake_backend import FakeBackendV2
+    except ImportError as exc:
+        raise ImportError("fake devices need qiskit-ibm-runtime: pip install 'qbrl[ibm]'") from exc
+    out = []
+    for name in sorted(dir(fake_provider)):
+        cls = getattr(fake_provider, name)
+        if not (isinstance(cls, type) and issubclass(cls, FakeBackendV2) and cls is not FakeBackendV2):
+            continue
+        path = os.path.join(getattr(cls, "dirname", ""), getattr(cls, "conf_filename", "") or "")
+        if not os.path.isfile(path):
+            continue
+        with open(path) as fh:
+            conf = json.load(fh)
+        pt = conf.get("processor_type") or {}
+        out.append({"name": name, "backend_name": conf.get("backend_name"), "family": pt.get("family"),
+                    "revision": None if pt.get("revision") is None else str(pt.get("revision")),
+                    "num_qubits": conf.get("n_qubits"), "online_date": conf.get("online_date")})
+    if family is not None:
+        out = [d for d in out if (d["family"] or "").lower() == str(family).lower()]
+    if revision is not None:
+        out = [d for d in out if d["revision"] == str(revision)]
+    return sorted(out, key=lambda d: (d["online_date"] or "", d["name"]), reverse=True)
 
 
 def parse_noise(text: str) -> NoiseSpec | str:

@@ -120,14 +120,23 @@ class SampleBatch(Sequence):
 
 
 def executed_resources(query: BeliefQuery, stats: SamplingStats, *, target: Any = None, opt: int = 1,
-                       cache: CompileCache | None = None) -> Resources:
+                       cache: CompileCache | None = None, schedule: Any = None) -> Resources:
     """Gates executed by ``stats``' shots: Σ_k shots(k) · resources(B·G^k) in the given basis.
 
     Composed from the template's per-piece profiles (no circuit is built to be counted). For the
     ideal backend this is what the same shots cost on circuits (nothing was executed).
+    ``schedule``: the schedule that ran them, when its shots at some k ran another circuit (the
+    fixed-point schedule's ``circuit_for(k)``: shots at k = l are its fixed-point circuit).
     """
     if not stats.k_histogram:
         return Resources()
     tpl = belief_update_template(query.ddn, query.action, query.observation, cache=cache)
-    return Resources.weighted_sum((shots, tpl.amplified_resources(k, target=target, opt=opt))
-                                  for k, shots in stats.k_histogram)
+    circuit_for = getattr(schedule, "circuit_for", None)
+
+    def one(k: int) -> Resources:
+        c = circuit_for(k) if circuit_for is not None else None
+        if c is None:
+            return tpl.amplified_resources(k, target=target, opt=opt)
+        return tpl.fixed_point_resources(c.iterations, target=target, opt=opt, phases=c.phases)
+
+    return Resources.weighted_sum((shots, one(k)) for k, shots in stats.k_histogram)

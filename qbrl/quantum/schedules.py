@@ -24,6 +24,9 @@ in numpy arrays over the query's slots, so a round of attempts is drawn and upda
   accepted sample subject to a bound on the posterior error, from a noise calibration
   (:class:`qbrl.quantum.noise.NoiseCalibration`), corrected online from the acceptances seen;
   never past the point where noise dominates; k = 0 where nothing pays.
+- :class:`~qbrl.quantum.adaptive.Adaptive` (``"adaptive"``) — k re-planned from the likelihood of every shot of the query: exponential
+  search (one slot, carried over) until the first acceptance, then a stream at the k of the
+  highest posterior expected acceptances per query, re-planned every round. Needs no P(e).
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ from .costs import acceptance_probability, optimal_k
 
 __all__ = [
     "Schedule", "Exponential", "Warm", "Optimal", "Oracle", "Fixed", "NoiseAware", "make_schedule",
+    "SCHEDULES",
     "DEFAULT_P_FLOOR",
     "ExponentialState", "WarmState", "OptimalState", "FixedState", "NoiseAwareState",
 ]
@@ -401,18 +405,26 @@ class NoiseAware(Schedule):
         pass
 
 
-def make_schedule(schedule) -> Schedule:
-    """A Schedule from ``"exponential"``, ``"warm"``, ``"optimal"``, ``"oracle"``, ``"noise-aware"``, an
-    int k, or a Schedule."""
+SCHEDULES = {"exponential": Exponential, "warm": Warm, "optimal": Optimal, "oracle": Oracle,
+             "noise-aware": NoiseAware}  # + "adaptive", "fixed-point": in make_schedule (their modules import this one)
+
+
+def make_schedule(schedule, **options) -> Schedule:
+    """A Schedule from a name (``"exponential"``, ``"warm"``, ``"optimal"``, ``"oracle"``,
+    ``"noise-aware"``, ``"adaptive"``, ``"fixed-point"``; ``options`` go to its constructor), an
+    int k, or a Schedule (returned as is)."""
     if isinstance(schedule, Schedule):
+        if options:
+            raise ValueError("options apply to a schedule given by name, not to a Schedule object")
         return schedule
     if isinstance(schedule, (int, np.integer)) and not isinstance(schedule, bool):
-        return Fixed(int(schedule))
-    table = {"exponential": Exponential, "warm": Warm, "optimal": Optimal, "oracle": Oracle,
-             "noise-aware": NoiseAware}
+        return Fixed(int(schedule), **options)
+    from .adaptive import Adaptive  # lazy: these subclass Schedule from this module
+    from .fixed_point import FixedPoint
+
+    table = {**SCHEDULES, "adaptive": Adaptive, "fixed-point": FixedPoint}
     if isinstance(schedule, str) and schedule in table:
-        return table[schedule]()
+        return table[schedule](**options)
     raise ValueError(
-        f"unknown schedule {schedule!r}: use 'exponential', 'warm', 'optimal', 'oracle', 'noise-aware', an int k, "
-        "or a Schedule"
+        f"unknown schedule {schedule!r}: use one of {sorted(table)}, an int k, or a Schedule"
     )
