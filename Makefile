@@ -1,6 +1,6 @@
 # make run / make test work on a fresh clone with only Python 3.11: they create .venv if missing,
 # install what each needs (run: the package alone; test: with its dev, plot, distributed, bn,
-# peers and pomcp extras), then run the main job / the whole test suite.
+# peers, pomcp and mitigation extras), then run the main job / the whole test suite.
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
@@ -18,7 +18,7 @@ $(RUN_STAMP): pyproject.toml | $(BIN)/python
 	touch $(RUN_STAMP)
 
 $(TEST_STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -q -e '.[dev,plot,distributed,bn,peers,pomcp]'
+	$(BIN)/python -m pip install -q -e '.[dev,plot,distributed,bn,peers,pomcp,mitigation]'
 	touch $(TEST_STAMP) $(RUN_STAMP)
 
 run: $(RUN_STAMP)

@@ -10,6 +10,7 @@ unless ``force=True`` (``--force`` on the command line); :func:`check_output_fil
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 from collections.abc import Iterator
@@ -77,10 +78,16 @@ def atomic_write(path: str | os.PathLike, mode: str = "w", *, newline: str | Non
             os.umask(mask)
             os.chmod(tmp, 0o666 & ~mask)
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and exc.errno in _DISK_FULL:
+            kept = "the previous file is unchanged" if target.exists() else "nothing was written"
+            raise OutputError(f"cannot write {str(target)!r}: {exc.strerror}; {kept}") from exc
         raise
+
+
+_DISK_FULL = {errno.ENOSPC, errno.EFBIG, getattr(errno, "EDQUOT", errno.ENOSPC)}
 
 
 def write_text(path: str | os.PathLike, text: str) -> None:

@@ -144,6 +144,7 @@ def test_a_file_size_limit_during_the_write_is_one_line_and_keeps_the_old_file(t
     res = finish(*COMPARE, "--out", "x.csv", "--force", cwd=tmp_path, preexec_fn=_limit_file_size(3_000))
     assert res.returncode == 2, res.stderr
     assert res.stderr.count("\n") == 1 and "File too large" in res.stderr
+    assert "x.csv" in res.stderr and ("unchanged" in res.stderr or "nothing was written" in res.stderr)
     assert (tmp_path / "x.csv").read_text() == old
     assert not list(tmp_path.glob(".x.csv.*.tmp"))
 
@@ -163,7 +164,7 @@ def test_a_full_disk_during_the_write_is_one_line_and_keeps_the_old_file(tiny_di
     (tiny_disk / "x.csv").write_text(old)
     res = finish(*COMPARE, "--out", "x.csv", "--force", cwd=tiny_disk)
     assert res.returncode == 2, res.stderr
-    assert res.stderr.count("\n") == 1 and "No space left on device" in res.stderr
+    assert res.stderr.count("\n") == 1 and "No space left on device" in res.stderr and "x.csv" in res.stderr
     assert (tiny_disk / "x.csv").read_text() == old
     assert not list(tiny_disk.glob(".x.csv.*.tmp"))
 
@@ -200,3 +201,35 @@ def test_a_worker_killed_mid_sweep_gives_the_rows_of_a_serial_run(tmp_path):
     assert killed, "no worker was killed (the sweep finished first)"
     assert res.complete and res.total == 12
     assert rows(tmp_path / "pool.csv") == rows(tmp_path / "serial.csv")
+
+
+def test_resume_of_a_complete_output_runs_nothing_and_succeeds(tmp_path):
+    """A kill after the CSV was written and before the process exited leaves a complete output
+    and no journal: ``--resume`` then says so and exits 0 (a retry loop ends), the file unchanged."""
+    assert finish(*COMPARE, "--out", "x.csv", cwd=tmp_path).returncode == 0
+    before = (tmp_path / "x.csv").read_bytes()
+    res = finish(*COMPARE, "--out", "x.csv", "--resume", cwd=tmp_path)
+    assert res.returncode == 0 and "already complete" in res.stderr and "nothing was run" in res.stderr
+    assert (tmp_path / "x.csv").read_bytes() == before
+
+
+def test_a_kill_between_the_two_appends_of_a_sweep_run_loses_no_timing_row(tmp_path):
+    """The run's timing row is appended before its rows: a kill between the two leaves a stray
+    timing row, which the resume drops and writes again with the redone run."""
+    full = run_sweep(_sweep(), tmp_path / "a.csv", executor=make_executor("serial"))
+    assert full.complete
+    rows_a = read_rows(tmp_path / "a.csv")
+    runs_a = read_rows(full.runs_path)
+    victim = (rows_a[0]["config_hash"], rows_a[0]["run"])
+    kept = [r for r in rows_a if (r["config_hash"], r["run"]) != victim]  # its rows never reached the CSV
+    with open(tmp_path / "b.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows_a[0]))
+        w.writeheader()
+        w.writerows(kept)
+    (tmp_path / "b.runs.csv").write_bytes(full.runs_path.read_bytes())  # ... but its timing row did
+    res = run_sweep(_sweep(), tmp_path / "b.csv", executor=make_executor("serial"))
+    assert res.complete and res.done == 1
+    runs_b = read_rows(res.runs_path)
+    key = lambda r: (r["config_hash"], r["seed"], r["run"])
+    assert sorted(map(key, runs_b)) == sorted(map(key, runs_a))  # one timing row per run, none lost
+    assert rows(tmp_path / "b.csv") == rows(tmp_path / "a.csv")

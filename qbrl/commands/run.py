@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
@@ -156,6 +157,10 @@ def run_journaled(command: str, args: argparse.Namespace, ddn: DynamicDecisionNe
         return report(command, args, ddn, agents, results, protocol=protocol)
     config = command_config(command, ddn, agents, seed=args.seed, steps=args.steps, protocol=protocol)
     with EpisodeJournal(args.out, config, resume=args.resume, force=args.force) as journal:
+        if journal.complete:
+            print(f"qbrl {command}: {args.out} is already complete (no interrupted run to resume): nothing was "
+                  "run; pass --force to run it again", file=sys.stderr)
+            return 0
         results = run_agents(agents, runs=args.runs, steps=args.steps, seed=args.seed, progress=progress,
                              done=journal.finished, on_episode=journal.add)
         status = report(command, args, ddn, agents, results, protocol=protocol)

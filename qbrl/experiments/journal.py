@@ -13,7 +13,8 @@ Rules (those of the sweeps, :mod:`qbrl.experiments.sweeps`):
   is a function of (configuration, seed, r) alone. A journal of another configuration is refused
   with the keys that differ. ``--runs`` may grow on resume.
 - Without ``--resume``, an existing journal is refused (it names how many episodes it holds)
-  unless ``--force`` starts afresh.
+  unless ``--force`` starts afresh. ``--resume`` of an output that is complete (a kill after the
+  CSV was written) runs nothing, says so and succeeds, so a retry loop ends.
 - The output is locked for the command's lifetime (:func:`qbrl.io.output_lock`): a second
   process on the same ``--out`` is refused with the holder's pid.
 """
@@ -102,6 +103,7 @@ class EpisodeJournal:
         self.resume, self.force = bool(resume), bool(force)
         self._lock = output_lock(self.out)
         self.finished: dict[tuple[str, int], Any] = {}
+        self.complete = False  # --resume of an output that was already written: run nothing
 
     # ------------------------------------------------------------------ lifetime
     def __enter__(self) -> EpisodeJournal:
@@ -135,8 +137,8 @@ class EpisodeJournal:
         if self.force and self.folder.exists():
             shutil.rmtree(self.folder)
         if self.resume and self.out.exists() and not self.force:
-            raise OutputError(f"--out {str(self.out)!r} is complete (no interrupted run to resume); "
-                              "pass --force to run it again")
+            self.complete = True  # killed after the CSV was written: nothing is left to do
+            return
         self.folder.mkdir()
         write_text(manifest, json.dumps(self.config, indent=1, sort_keys=True) + "\n")
 

@@ -367,13 +367,16 @@ class _RunWriter:
         return (config.hash(), int(run)) in self.written
 
     def write(self, task: tuple[SweepConfig, int], rows: list[dict], wall: float) -> None:
+        """The run's wall-time row first, then its rows: a kill between the two leaves a stray
+        timing row (dropped on resume, as its run is not finished), never a finished run without
+        its timing row."""
         self.written.add((task[0].hash(), int(task[1])))
-        self._append(self.fh, self.rows, rows)
         if rows:
             r0 = rows[0]
             self._append(self.fr, self.runs, [{"config_hash": r0["config_hash"], "label": r0["label"],
                                                "seed": self.seed, "run": r0["run"], "steps": len(rows),
                                                "wall_s": f"{wall:.4f}"}])
+        self._append(self.fh, self.rows, rows)
 
 
 def _runs_path(path: Path) -> Path:
