@@ -389,3 +389,24 @@ def test_query_cap_raises_budget_exhausted():
     with pytest.raises(qbrl.BudgetExhausted):
         query(net_of("asia"), "lung", {"xray": "yes", "dysp": "yes"}, backend="ideal", samples=100,
               max_queries=50, rng=0)
+
+
+def test_the_fixed_point_schedule_counts_its_own_circuits_cx():
+    """A BN query run with the fixed-point schedule reports the CX of the fixed-point circuits it
+    ran (the schedule reaches executed_resources), not those of B·G^l at the same k."""
+    from qbrl.bn.inference import check_query
+    from qbrl.bn.slicing import one_slice
+    from qbrl.quantum import BeliefQuery, executed_resources, make_executor, make_schedule
+
+    net = qbrl.bn.read("asia")
+    evidence = {"xray": "yes", "dysp": "yes"}
+    sched = make_schedule("fixed-point", lower_bound=0.05)
+    ans = qbrl.bn.query(net, "lung", evidence, backend="aer", samples=30, rng=3, schedule=sched)
+    targets, fixed = check_query(net, "lung", evidence)
+    sl = one_slice(net, targets, fixed)
+    q = BeliefQuery(sl.ddn, sl.belief(), sl.action_index(fixed), sl.observation_index(fixed), accepted=30)
+    ex = make_executor("aer")
+    with_fp = executed_resources(q, ans.stats, target=ex.target, opt=ex.opt, schedule=sched).cx
+    as_grover = executed_resources(q, ans.stats, target=ex.target, opt=ex.opt).cx
+    assert with_fp != as_grover  # the check has teeth: the phased iterates are other circuits
+    assert ans.stats.cx == with_fp

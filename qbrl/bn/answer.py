@@ -112,12 +112,15 @@ def _posterior(samples: np.ndarray, cols: tuple[int, ...], shape: tuple[int, ...
     return np.bincount(idx, minlength=size) / len(samples)
 
 
-def _circuit_facts(executor: Any, q: BeliefQuery, stats: SamplingStats) -> tuple[SamplingStats, int | None]:
-    """For circuit executors: the executed CX (composed from the pieces) and the circuit width."""
+def _circuit_facts(executor: Any, q: BeliefQuery, stats: SamplingStats, schedule: Any = None
+                   ) -> tuple[SamplingStats, int | None]:
+    """For circuit executors: the executed CX (composed from the pieces; ``schedule`` says which
+    circuit ran at each k, e.g. the fixed-point one) and the circuit width."""
     if not isinstance(executor, CircuitExecutor) or not stats.shots:
         return stats, None
     tpl = executor.template(q)
-    gates = executed_resources(q, stats, target=executor.target, opt=executor.opt, cache=executor.cache)
+    gates = executed_resources(q, stats, target=executor.target, opt=executor.opt, cache=executor.cache,
+                               schedule=schedule)
     return replace(stats, cx=gates.cx), tpl.layout.num_qubits
 
 
@@ -148,7 +151,7 @@ def query(net: Any, targets: Any, evidence: Mapping[str, Any] | None = None, *, 
     q = BeliefQuery(sl.ddn, sl.belief(), sl.action_index(fixed), sl.observation_index(fixed), accepted=n)
     batch = sample_many([q], schedule=sched, backend=executor, rng=gen, max_queries=cap)
     draws, stats = batch[0]
-    stats, width = _circuit_facts(executor, q, stats)
+    stats, width = _circuit_facts(executor, q, stats, sched)
     keys = posterior_keys(net, targets)
     shape = tuple(net.card(t) for t in targets)
     sampled = dict(zip(keys, _posterior(draws, sl.target_columns, shape).tolist()))
