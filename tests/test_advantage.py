@@ -147,8 +147,9 @@ def test_suites_and_settings():
 
 def test_bad_suite_problem_is_named(tmp_path, capsys):
     rc = main(["advantage", "--suite", "no-such-problem", "--out", str(tmp_path / "o")])
-    assert rc == 2 or rc == 1
-    assert "no-such-problem" in capsys.readouterr().err
+    assert rc == 2  # bad input, never an internal error (1)
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "unknown problem 'no-such-problem'" in err
 
 
 def test_script_quick_prints_the_json(tmp_path):
