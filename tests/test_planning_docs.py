@@ -1,17 +1,15 @@
-"""The examples of docs/planning.md run as doctests, so the page cannot drift from the code."""
+"""docs/planning.md keeps its examples (they run once, as doctests of the page: pytest's
+``--doctest-glob=*.md`` over ``docs``), and docs/nomenclature.md defines every word."""
 
 from __future__ import annotations
 
-import doctest
 from pathlib import Path
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "planning.md"
 
 
-def test_planning_page_examples():
-    result = doctest.testfile(str(DOC), module_relative=False, optionflags=doctest.ELLIPSIS)
-    assert result.attempted >= 10
-    assert result.failed == 0
+def test_planning_page_holds_examples():
+    assert DOC.read_text().count(">>> ") >= 10
 
 
 def test_nomenclature_defines_every_word():

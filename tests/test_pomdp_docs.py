@@ -1,14 +1,17 @@
-"""docs/problems.md: its examples run (doctest), so the page cannot drift from the code."""
+"""docs/problems.md keeps its examples. They run once, as doctests of the page itself (pytest's
+``--doctest-glob=*.md`` over ``docs``, pyproject.toml), so the page cannot drift from the code;
+this test only checks that the page still holds them and that pytest collects it."""
 
 from __future__ import annotations
 
-import doctest
+import tomllib
 from pathlib import Path
 
-DOC = Path(__file__).resolve().parents[1] / "docs" / "problems.md"
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "problems.md"
 
 
-def test_problems_page_examples_run():
-    result = doctest.testfile(str(DOC), module_relative=False, optionflags=doctest.ELLIPSIS)
-    assert result.attempted >= 10
-    assert result.failed == 0, f"{result.failed} of {result.attempted} examples in {DOC.name} failed"
+def test_problems_page_holds_examples_that_pytest_runs():
+    assert DOC.read_text().count(">>> ") >= 10
+    opts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
+    assert "docs" in opts["testpaths"] and "--doctest-glob=*.md" in opts["addopts"]
