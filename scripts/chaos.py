@@ -871,7 +871,7 @@ def snapshot(root: Path) -> dict:
     probe = subprocess.run([sys.executable, "-c", "import qbrl; print(qbrl.__file__)"], cwd=root,
                            capture_output=True, text=True)
     where = probe.stdout.strip()
-    return {"copied_from": str(ROOT / "qbrl"), "files": len(files), "sha256": h.hexdigest()[:16],
+    return {"copied_from": "qbrl", "files": len(files), "sha256": h.hexdigest()[:16],
             "commands_import": "the snapshot" if where.startswith(str(src)) else where or probe.stderr.strip()}
 
 

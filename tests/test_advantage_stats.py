@@ -330,7 +330,7 @@ def test_every_function_on_the_shipped_map(bench_rows):
     assert ranges[4]["slope"] == pytest.approx(f["slope"])
     h = A.half_law(rows)
     assert h["overhead"] == pytest.approx(ref["overhead"]) and h["chi2_dof"] >= f["chi2_dof"]
-    held = lambda p: p.startswith("sparse:") or "shared/problems" in p
+    held = lambda p: p.startswith("sparse:") or p.lower().endswith(".pomdp")  # the committed rows name files by path
     oos = A.out_of_sample(rows, held)
     assert oos and all(held(e["problem"]) and e["predicted"] > 0 and math.isfinite(e["pull"]) for e in oos)
     p = A.pulls(rows, f)
