@@ -1,5 +1,8 @@
 """Seeded plans whose records must not change when the quantum path is re-engineered.
 
+The ideal, Aer (statevector and MPS), statevector, weighted, proposal, shots and noise-aware paths
+are pinned; `python tests/golden_plans.py NAME ...` (re)writes only the cases named.
+
 ``python tests/golden_plans.py`` rewrites ``tests/data/golden_plans.json`` (only do that on
 purpose: the file pins what a seeded plan samples). ``test_golden_plans.py`` replays every case.
 Records keep everything but wall times and the executed gates (gates have their own exact test:
@@ -35,11 +38,38 @@ CASES = {  # name -> (problem, planner keywords, seed)
                        {"belief": "quantum", "backend": "ideal", "schedule": "exponential", **SAMPLED}, 9),
     "random-obs-rich-quantum": ("random:states=4,obs=3,max_parents=2,concentration=0.1,seed=1",
                                 {"belief": "quantum", "backend": "ideal", "schedule": "warm", **SAMPLED}, 10),
+    # the circuit paths (issue 17): real Aer circuits, seeded from the planner's rng
+    "tiger-aer-exponential": ("tiger", {"belief": "quantum", "backend": "aer", **SAMPLED}, 11),
+    "robot-aer-optimal-budget": ("robot", {"belief": "quantum", "backend": "aer", "schedule": "optimal",
+                                           "budget": 30, **SAMPLED}, 12),
+    "tiger-aer-mps-warm": ("tiger", {"belief": "quantum", "backend": "aer-mps", "schedule": "warm", **SAMPLED}, 13),
+    "tiger-statevector": ("tiger", {"belief": "quantum", "backend": "statevector", **SAMPLED}, 14),
+    # the particle estimators
+    "tiger-weighted": ("tiger", {"belief": "weighted", **SAMPLED}, 15),
+    "robot-proposal-h3": ("robot", {"belief": "proposal", "horizon": 3, **SAMPLED}, 16),
+    "gridworld-weighted-budget": ("gridworld", {"belief": "weighted", "budget": 20, **SAMPLED}, 17),
+    # the noise-aware schedule on a noisy Aer sampler, calibrated for the network
+    "tiger-noise-aware": ("tiger", "noise-aware", 18),
+    "tiger-shots": ("tiger", {"belief": "quantum", "backend": "ideal", "observation": "shots", "reward": "direct",
+                              "samples": 5}, 19),
 }
+
+
+def _noise_aware(ddn) -> dict:
+    from qbrl.quantum import NoiseAware, calibrate, noisy_backend
+
+    sampler = noisy_backend(error_2q=1e-2, error_1q=1e-3, readout=2e-2)
+    return {"belief": "quantum", "backend": sampler, "schedule": NoiseAware(calibration=calibrate(ddn, sampler)),
+            **SAMPLED}
+
+
+KEYWORDS = {"noise-aware": _noise_aware}  # cases whose keywords are objects built for the network
 
 
 def record(problem: str, kw: dict, seed: int) -> dict:
     ddn = qbrl.load(problem)
+    if isinstance(kw, str):
+        kw = KEYWORDS[kw](ddn)
     planner = LookaheadPlanner(ddn, **kw)
     r = planner.plan(ddn.initial_belief(), rng=seed)
     u = r.updates
@@ -59,12 +89,15 @@ def record(problem: str, kw: dict, seed: int) -> dict:
     return json.loads(json.dumps(out, default=list))
 
 
-def main() -> int:
-    data = {name: record(*case) for name, case in CASES.items()}
+def main(names: list[str] | None = None) -> int:
+    """Rewrite the cases ``names`` (default: all) and keep the others as they are."""
+    data = json.loads(DATA.read_text()) if names and DATA.exists() else {}
+    for name in names or CASES:
+        data[name] = record(*CASES[name])
     DATA.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
     print(f"wrote {len(data)} cases to {DATA}")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:] or None))
