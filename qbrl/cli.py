@@ -110,33 +110,39 @@ def guarded(prog: str, fn: Callable[[], int | None], *, on_interrupt: Callable[[
             signal.signal(signal.SIGINT, signal.SIG_IGN)  # also when fn raised it itself
             if exiting:
                 restore = None
-        note = ""
-        if on_interrupt is not None:
-            try:
-                note = on_interrupt()
-            except Exception:  # noqa: BLE001 - the note is best effort; the exit must be clean
-                note = ""
-        print(f"{prog}: interrupted" + (f"; {note}" if note else ""), file=sys.stderr)
+        print(f"{prog}: interrupted{_interrupt_note(on_interrupt)}", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except MemoryError:
+    except Exception as exc:
         if traceback:
             raise
-        print(f"{prog}: error: out of memory; use a smaller problem or fewer samples", file=sys.stderr)
-        return EXIT_USAGE
-    except _input_errors() as exc:
-        if traceback:
-            raise
-        print(f"{prog}: error: {_message(exc)}", file=sys.stderr)
-        return EXIT_USAGE
-    except Exception as exc:  # a bug: still one line unless asked for the trace
-        if traceback:
-            raise
-        print(f"{prog}: internal error: {type(exc).__name__}: {_message(exc)} "
-              "(this is a bug in qbrl; rerun with --traceback for details)", file=sys.stderr)
-        return 1
+        line, status = _error_report(prog, exc)
+        print(line, file=sys.stderr)
+        return status
     finally:
         if restore is not None:
             restore()
+
+
+def _interrupt_note(on_interrupt: Callable[[], str] | None) -> str:
+    """``"; NOTE"`` from ``on_interrupt()`` (what was kept, how to resume), or "" without one."""
+    note = ""
+    if on_interrupt is not None:
+        try:
+            note = on_interrupt()
+        except Exception:  # noqa: BLE001 - the note is best effort; the exit must be clean
+            note = ""
+    return f"; {note}" if note else ""
+
+
+def _error_report(prog: str, exc: Exception) -> tuple[str, int]:
+    """The one line and the exit status of an error: out of memory and input errors are the
+    user's (2), anything else is a bug (1)."""
+    if isinstance(exc, MemoryError):
+        return f"{prog}: error: out of memory; use a smaller problem or fewer samples", EXIT_USAGE
+    if isinstance(exc, _input_errors()):
+        return f"{prog}: error: {_message(exc)}", EXIT_USAGE
+    return (f"{prog}: internal error: {type(exc).__name__}: {_message(exc)} "
+            "(this is a bug in qbrl; rerun with --traceback for details)"), 1
 
 
 class _Parser(argparse.ArgumentParser):

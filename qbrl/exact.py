@@ -115,40 +115,66 @@ def _next_given_states_factored(ddn: DynamicDecisionNetwork, a: int, o: int, idx
     values = dict(zip(ddn.states, np.unravel_index(idx, ddn.state_shape))) if ddn.states else {}
     fixed = ddn.observation_values(o)
     names = slice_variables(ddn)
-    needed_after = {}  # variable -> the last slice factor that reads it
+    last_use = {}  # variable -> the last slice factor that reads it
     for j, n in enumerate(names):
         for p in ddn.cpt_given_action(n, a)[0]:
-            needed_after[p] = j
+            last_use[p] = j
     keep = set(ddn.next_states)
     cur, cur_axes = np.ones(m), []
     for j, n in enumerate(names):  # multiply the CPTs in topological order, summing out what is done
-        parents, table = ddn.cpt_given_action(n, a)
-        if any(p in fixed for p in parents):  # an observation that is a parent: fix its axis too
-            table = table[tuple(fixed[p] if p in fixed else slice(None) for p in parents)]
-            parents = tuple(p for p in parents if p not in fixed)
-        if n in fixed:
-            table = table[..., fixed[n]]
-        axes = list(parents) + ([] if n in fixed else [n])
-        st = [i for i, p in enumerate(parents) if p in values]
-        if st:  # slice-t parents gathered at the m states: a batch axis in front
-            table = np.moveaxis(table, st, list(range(len(st))))[tuple(values[parents[i]] for i in st)]
-            axes = [v for i, v in enumerate(axes) if i not in st]
-        else:
-            table = np.broadcast_to(table, (m, *table.shape))
-        union = cur_axes + [v for v in axes if v not in cur_axes]
-        # broadcast both to (m, *union) and multiply (plain broadcasting: einsum is slow at 12+ axes)
-        a_view = cur.reshape(cur.shape + (1,) * (len(union) - len(cur_axes)))
-        perm = [axes.index(v) + 1 for v in union if v in axes]
-        t_view = np.transpose(table, [0] + perm)
-        shape = [m] + [ddn.card(v) if v in axes else 1 for v in union]
-        prod = a_view * t_view.reshape(shape)
-        drop = tuple(i + 1 for i, v in enumerate(union) if not (v in keep or needed_after.get(v, -1) > j))
-        cur = prod.sum(axis=drop) if drop else prod
-        cur_axes = [v for i, v in enumerate(union) if i + 1 not in drop]
-    missing = [v for v in ddn.next_states if v not in cur_axes]  # a next state nothing constrains
-    for v in missing:
-        cur = cur[..., None] * np.ones(ddn.card(v))
-        cur_axes.append(v)
+        table, axes = _observed_fixed(ddn, a, n, fixed)
+        table, axes = _batched(table, axes, values, m)
+        needed = keep | {v for v, last in last_use.items() if last > j}
+        cur, cur_axes = _multiply(ddn, cur, cur_axes, table, axes, needed)
+    return _rows(ddn, cur, cur_axes)
+
+
+def _observed_fixed(ddn: DynamicDecisionNetwork, a: int, n: str, fixed: dict[str, int]):
+    """``(table, axes)``: the CPT of ``n`` at action ``a`` with the observed variables' axes (its
+    own, and an observation that is a parent) fixed at their values."""
+    parents, table = ddn.cpt_given_action(n, a)
+    if any(p in fixed for p in parents):
+        table = table[tuple(fixed[p] if p in fixed else slice(None) for p in parents)]
+        parents = tuple(p for p in parents if p not in fixed)
+    if n in fixed:
+        return table[..., fixed[n]], list(parents)
+    return table, [*parents, n]
+
+
+def _batched(table: np.ndarray, axes: list[str], values: dict[str, np.ndarray], m: int):
+    """``(table, axes)`` with a batch axis of the m states in front: slice-t axes gathered at the
+    states' ``values`` (and dropped from ``axes``), or the table repeated m times."""
+    st = [i for i, v in enumerate(axes) if v in values]
+    if not st:
+        return np.broadcast_to(table, (m, *table.shape)), axes
+    table = np.moveaxis(table, st, list(range(len(st))))[tuple(values[axes[i]] for i in st)]
+    return table, [v for i, v in enumerate(axes) if i not in st]
+
+
+def _multiply(ddn: DynamicDecisionNetwork, cur: np.ndarray, cur_axes: list[str], table: np.ndarray,
+              axes: list[str], needed: set[str]) -> tuple[np.ndarray, list[str]]:
+    """``cur`` (m, *cur_axes) times ``table`` (m, *axes) over the union of their axes, the axes not
+    ``needed`` any more summed out (plain broadcasting: einsum is slow at 12+ axes)."""
+    union = cur_axes + [v for v in axes if v not in cur_axes]
+    a_view = cur.reshape(cur.shape + (1,) * (len(union) - len(cur_axes)))
+    perm = [axes.index(v) + 1 for v in union if v in axes]
+    t_view = np.transpose(table, [0] + perm)
+    shape = [cur.shape[0]] + [ddn.card(v) if v in axes else 1 for v in union]
+    prod = a_view * t_view.reshape(shape)
+    drop = tuple(i + 1 for i, v in enumerate(union) if v not in needed)
+    out = prod.sum(axis=drop) if drop else prod
+    return out, [v for i, v in enumerate(union) if i + 1 not in drop]
+
+
+def _rows(ddn: DynamicDecisionNetwork, cur: np.ndarray, cur_axes: list[str]) -> np.ndarray:
+    """``(m, S')`` rows of ``cur`` (m, *cur_axes), next states in order; one that nothing
+    constrains (not among ``cur_axes``) is a factor of ones."""
+    m = cur.shape[0]
+    cur_axes = list(cur_axes)
+    for v in ddn.next_states:
+        if v not in cur_axes:
+            cur = cur[..., None] * np.ones(ddn.card(v))
+            cur_axes.append(v)
     order = [cur_axes.index(v) + 1 for v in ddn.next_states]
     return np.ascontiguousarray(np.transpose(cur, [0] + order).reshape(m, -1))
 

@@ -34,7 +34,7 @@ from .errors import BudgetExhausted, LimitExceeded
 __all__ = [
     "MEMORY_LIMIT", "AER_OVERHEAD", "BYTES_PER_AMPLITUDE", "MAX_STATE_PREPARATION_CX", "MAX_GROVER_POWER",
     "MAX_AMPLIFIED_INSTRUCTIONS", "MAX_TREE_SIZE", "MIN_QUERIES_PER_THETA",
-    "statevector_bytes", "check_statevector_memory", "pruned_names", "circuit_qubits", "belief_update_qubits",
+    "statevector_bytes", "check_statevector_memory", "qubit_width", "pruned_names", "circuit_qubits", "belief_update_qubits",
     "state_preparation_cx", "check_circuit_size", "check_belief_update_circuit", "check_grover_power",
     "tree_size", "check_tree_size", "min_expected_queries", "check_expected_queries", "parse_bytes",
     "format_bytes",
@@ -108,12 +108,18 @@ def check_statevector_memory(qubits: int, *, limit: Any = None, what: str = "cir
 
 
 # ---------------------------------------------------------------------- circuit size from the model
-def _width(card: int) -> int:
-    return max(int(card) - 1, 0).bit_length()  # ceil(log2 card) qubits
+def qubit_width(card: int) -> int:
+    """Qubits of a variable with ``card`` values: ``ceil(log2 card)``, at least 1 (a one-value
+    variable still has its qubit). The one definition: the compiler's layout uses it too
+    (:func:`qbrl.compile.layout.width`)."""
+    if card < 1:
+        raise ValueError(f"a variable needs at least one value, got card {card}")
+    return max(1, (int(card) - 1).bit_length())
 
 
 def pruned_names(ddn: Any, targets: Iterable[str]) -> tuple[str, ...]:
-    """``targets`` and their ancestors in ``ddn`` without actions (the compiled network's variables)."""
+    """``targets`` and their ancestors in ``ddn`` without actions, in topological order: the
+    variables that get qubits (the compiler prunes to these, :func:`qbrl.compile.pruned_variables`)."""
     keep: set[str] = set()
     todo = list(targets)
     while todo:
@@ -127,8 +133,8 @@ def pruned_names(ddn: Any, targets: Iterable[str]) -> tuple[str, ...]:
 
 
 def circuit_qubits(ddn: Any, targets: Iterable[str], *, ancilla: bool = False) -> int:
-    """Qubits of the compiled network for ``targets``: ceil(log2 d) per variable (+1 ancilla)."""
-    return sum(_width(ddn.card(n)) for n in pruned_names(ddn, targets)) + int(ancilla)
+    """Qubits of the compiled network for ``targets``: :func:`qubit_width` per variable (+1 ancilla)."""
+    return sum(qubit_width(ddn.card(n)) for n in pruned_names(ddn, targets)) + int(ancilla)
 
 
 def belief_update_qubits(ddn: Any) -> int:
@@ -144,14 +150,14 @@ def state_preparation_cx(ddn: Any, targets: Iterable[str]) -> int:
     """
     names = pruned_names(ddn, targets)
     states = set(ddn.states)
-    m = sum(_width(ddn.card(n)) for n in names if n in states)
+    m = sum(qubit_width(ddn.card(n)) for n in names if n in states)
     total = (1 << m) - 1 if m else 0
     actions = set(ddn.actions)
     for n in names:
         if n in states:
             continue
-        c = sum(_width(ddn.card(p)) for p in ddn.parents(n) if p not in actions)
-        total += sum(1 << (c + j) for j in range(_width(ddn.card(n))))
+        c = sum(qubit_width(ddn.card(p)) for p in ddn.parents(n) if p not in actions)
+        total += sum(1 << (c + j) for j in range(qubit_width(ddn.card(n))))
     return total
 
 

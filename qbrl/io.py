@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import math
 import os
 import tempfile
 from collections.abc import Iterator
@@ -20,7 +21,7 @@ from typing import IO
 from .errors import OutputError
 
 __all__ = ["atomic_write", "write_text", "write_bytes", "save_figure", "check_output_file", "check_output_dir",
-           "output_lock", "clean_stale_temps"]
+           "output_lock", "clean_stale_temps", "json_default"]
 
 
 def _alive(pid: int) -> bool:
@@ -146,26 +147,37 @@ def check_output_dir(path: str | os.PathLike, *, flag: str = "--out", create: bo
     if p.exists() and not p.is_dir():
         raise OutputError(f"{flag} {str(p)!r} is a file; give a folder")
     if not p.exists():
-        parent = p.parent if str(p.parent) else Path(".")
-        anc = parent
-        while not anc.exists() and anc != anc.parent:
-            anc = anc.parent
-        if not anc.is_dir():
-            raise OutputError(f"{flag} {str(p)!r}: {str(anc)!r} is a file, not a folder")
-        if not os.access(anc, os.W_OK | os.X_OK):
-            raise OutputError(f"{flag} {str(p)!r}: no permission to create it in {str(anc)!r}")
+        anc = _creatable_in(p, flag)
         if not create:
             _probe(anc, p.name, f"{flag} {str(p)!r}")
             return p
-        try:
-            p.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            why = "it accepts no new folders" if isinstance(exc, FileNotFoundError) else exc.strerror
-            raise OutputError(f"{flag} {str(p)!r}: cannot create the folder in {str(anc)!r} ({why})") from None
+        _make_dir(p, anc, flag)
     if not os.access(p, os.W_OK | os.X_OK):
         raise OutputError(f"{flag} {str(p)!r}: no permission to write in it")
     _probe(p, "qbrl-probe", f"{flag} {str(p)!r}")
     return p
+
+
+def _creatable_in(p: Path, flag: str) -> Path:
+    """The nearest existing ancestor of the missing folder ``p``, checked to be a folder we may
+    write in (where ``p`` would be created)."""
+    anc = p.parent if str(p.parent) else Path(".")
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir():
+        raise OutputError(f"{flag} {str(p)!r}: {str(anc)!r} is a file, not a folder")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise OutputError(f"{flag} {str(p)!r}: no permission to create it in {str(anc)!r}")
+    return anc
+
+
+def _make_dir(p: Path, anc: Path, flag: str) -> None:
+    """Create folder ``p`` (and its missing parents, below ``anc``)."""
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        why = "it accepts no new folders" if isinstance(exc, FileNotFoundError) else exc.strerror
+        raise OutputError(f"{flag} {str(p)!r}: cannot create the folder in {str(anc)!r} ({why})") from None
 
 
 def _probe(folder: Path, name: str, what: str) -> None:
@@ -222,3 +234,15 @@ def output_lock(path: str | os.PathLike) -> Iterator[Path]:
         with contextlib.suppress(OSError):
             os.unlink(lock)
         os.close(fd)
+
+
+def json_default(x):
+    """``json.dumps(..., default=json_default)`` for the numbers of qbrl's JSON outputs: a non-finite
+    float is ``null``, a numpy scalar its Python value; anything else is not serialisable."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    import numpy as np  # only when a value needs it: the CLI's parser imports no numpy
+
+    if isinstance(x, np.generic):
+        return x.item()
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")

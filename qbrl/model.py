@@ -26,6 +26,7 @@ from typing import Any
 import networkx as nx
 import numpy as np
 
+from . import validation
 from .errors import ModelError
 from .variables import (
     LABEL_RULE,
@@ -40,15 +41,23 @@ from .variables import (
 
 __all__ = ["Variable", "DynamicDecisionNetwork", "ROLES", "next_name", "check_distribution", "SUM_TOL", "RENORM_TOL"]
 
-MAX_CPT_ENTRIES = 1 << 26  # entries of one CPT (512 MiB of floats)
+MAX_CPT_ENTRIES = validation.MAX_CPT_ENTRIES  # entries of one CPT (512 MiB of floats)
 
 
-def _discount(value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ModelError(f"discount must be a number in (0, 1], got {value!r}")
-    if not (0.0 < float(value) <= 1.0):
-        raise ModelError(f"discount must be in (0, 1], got {value}")
-    return float(value)
+def _resolve_label(x: str, labels: tuple[str, ...], what: str) -> int:
+    """Joint index of the label ``x`` (one that two joint values share is refused), or of a digit
+    string that is no label."""
+    n = len(labels)
+    if x in labels:
+        first = labels.index(x)
+        if x in labels[first + 1:]:
+            raise ValueError(f"{what} label {x!r} is ambiguous: joint {what}s {first} and "
+                             f"{labels.index(x, first + 1)} both read {x!r} (a value holds ','); give a "
+                             f"tuple of per-variable values or the joint index")
+        return first
+    if x.isdigit() and int(x) < n:
+        return int(x)
+    raise ValueError(f"unknown {what} {x!r}; known: {list(labels)}")
 
 
 class DynamicDecisionNetwork:
@@ -76,143 +85,32 @@ class DynamicDecisionNetwork:
         discount: float = 0.95,
         name: str = "ddn",
     ) -> None:
-        if not isinstance(name, str) or not name:
-            raise ModelError(f"network name must be a non-empty string, got {name!r}")
-        self.name = name
+        self.name = validation.check_network_name(name)
         self._own: dict[Hashable, Any] = {}
-        self._vars: dict[str, Variable] = {}
-        for v in variables:
-            if not isinstance(v, Variable):
-                raise ModelError(f"expected Variable objects, got {type(v).__name__}")
-            if v.name in self._vars:
-                raise ModelError(f"duplicate variable name {v.name!r}")
-            self._vars[v.name] = v
-        self._check_roles()
-        self._parents = self._check_parents(parents)
+        self._vars = validation.variables_by_name(variables)
+        roles = validation.check_roles(self._vars)
+        self._states, self._next_states, self._actions, self._observations, self._rewards = roles
+        self._parents = validation.check_parents(self._vars, parents, roles)
         self._graph = self._build_graph()
-        self._cpts = self._check_cpts(cpts)
-        self.discount = _discount(discount)
+        self._cpts = validation.check_cpts(self._vars, self._parents, self._states, cpts)
+        self.discount = validation.check_discount(discount)
         self._initial = self._make_initial(initial_belief)
 
-    # ------------------------------------------------------------------ construction checks
-    def _check_roles(self) -> None:
-        vs = self._vars.values()
-        self._states = tuple(v.name for v in vs if v.role == "state" and v.prev is None)
-        nexts = {v.prev: v.name for v in vs if v.role == "state" and v.prev is not None}
-        for n, v in ((v.name, v) for v in vs if v.prev is not None):
-            if v.prev not in self._states:
-                raise ModelError(f"next-state variable {n!r} copies unknown slice-t state {v.prev!r}")
-            if self._vars[v.prev].values != v.values:
-                raise ModelError(f"next-state variable {n!r} must have the values of {v.prev!r}")
-        if sum(1 for v in vs if v.prev is not None) != len(nexts):
-            dup = [p for p in nexts if sum(1 for v in vs if v.prev == p) > 1]
-            raise ModelError(f"state variable {dup[0]!r} has more than one t+1 copy")
-        for s in self._states:
-            if s not in nexts:
-                raise ModelError(f"slice-t state variable {s!r} has no t+1 copy")
-        if not self._states:
-            raise ModelError("a DDN needs at least one state variable")
-        self._next_states = tuple(nexts[s] for s in self._states)
-        self._actions = tuple(v.name for v in vs if v.role == "action")
-        self._observations = tuple(v.name for v in vs if v.role == "observation")
-        self._rewards = tuple(v.name for v in vs if v.role == "reward")
-
-    def _check_parents(self, parents: Mapping[str, Sequence[str]]) -> dict[str, tuple[str, ...]]:
-        out = {n: () for n in self._vars}
-        if not isinstance(parents, Mapping):
-            raise ModelError(f"parents must be a mapping {{variable: [parent names]}}, got {type(parents).__name__}")
-        for child, ps in parents.items():
-            if not isinstance(child, str) or child not in self._vars:
-                raise ModelError(f"parents given for unknown variable {child!r}")
-            if isinstance(ps, str) or not isinstance(ps, (Sequence, tuple, list)):
-                raise ModelError(f"parents of {child!r} must be a list of variable names, got {ps!r}")
-            ps = tuple(ps)
-            for p in ps:
-                if not isinstance(p, str):
-                    raise ModelError(f"variable {child!r}: parent {p!r} is not a variable name")
-            role = self._vars[child].role
-            if ps and role == "action":
-                raise ModelError(f"action variable {child!r} cannot have parents (got {list(ps)})")
-            if ps and child in self._states:
-                raise ModelError(
-                    f"slice-t state variable {child!r} cannot have parents; its distribution is the belief"
-                )
-            for p in ps:
-                if p not in self._vars:
-                    raise ModelError(f"variable {child!r} has unknown parent {p!r}")
-                if self._vars[p].role == "reward":
-                    raise ModelError(f"variable {child!r}: reward variable {p!r} cannot be a parent")
-            if len(set(ps)) != len(ps):
-                raise ModelError(f"variable {child!r} lists a parent twice: {list(ps)}")
-            out[child] = ps
-        for n in self._observations + self._rewards:
-            if not out[n]:
-                raise ModelError(f"{self._vars[n].role} variable {n!r} has no parent")
-        return out
-
+    # ------------------------------------------------------------------ construction (checks: qbrl.validation)
     def _build_graph(self) -> nx.DiGraph:
         g = nx.DiGraph()
         for n, v in self._vars.items():
             g.add_node(n, role=v.role, card=v.card)
         for child, ps in self._parents.items():
             g.add_edges_from((p, child) for p in ps)
-        try:
-            cycle = nx.find_cycle(g)
-        except nx.NetworkXNoCycle:
-            cycle = None
-        if cycle:
-            names = " -> ".join([e[0] for e in cycle] + [cycle[0][0]])
-            raise ModelError(f"variable {cycle[0][0]!r} lies on a cycle: {names}")
-        order = {n: i for i, n in enumerate(self._vars)}
-        self._topo = tuple(nx.lexicographical_topological_sort(g, key=order.__getitem__))
+        self._topo = validation.topological_order(g, list(self._vars))
         return nx.freeze(g)
-
-    def _check_cpts(self, cpts: Mapping[str, Any]) -> dict[str, np.ndarray]:
-        need = [n for n, v in self._vars.items() if v.role != "action" and n not in self._states]
-        if not isinstance(cpts, Mapping):
-            raise ModelError(f"cpts must be a mapping {{variable: table}}, got {type(cpts).__name__}")
-        for n in cpts:
-            if n not in self._vars:
-                raise ModelError(f"CPT given for unknown variable {n!r}")
-            if n not in need:
-                kind = "action" if self._vars[n].role == "action" else "slice-t state"
-                raise ModelError(f"extra CPT: {kind} variable {n!r} takes no CPT")
-        out = {}
-        for n in need:
-            if n not in cpts:
-                raise ModelError(f"missing CPT for variable {n!r}")
-            shape = tuple(self._vars[p].card for p in self._parents[n]) + (self._vars[n].card,)
-            if math.prod(shape) > MAX_CPT_ENTRIES:
-                raise ModelError(f"CPT of {n!r} would have shape {shape} = {math.prod(shape):.3g} entries; at most "
-                                 f"{MAX_CPT_ENTRIES} are allowed (fewer parents or values)")
-            arr = as_float_array(cpts[n], f"CPT of {n!r}")
-            if arr.shape != shape:
-                raise ModelError(
-                    f"CPT of {n!r} has shape {arr.shape}; expected {shape} "
-                    f"(parents {list(self._parents[n])}, then {n!r})"
-                )
-            arr = check_distribution(arr, f"CPT of {n!r}")
-            arr.flags.writeable = False
-            out[n] = arr
-        return out
 
     def _make_initial(self, b: Any) -> np.ndarray:
         if b is None:
             b = np.full(self.state_shape, 1.0 / self.n_states)
         elif isinstance(b, Mapping):
-            unknown = set(b) - set(self._states)
-            if unknown or len(b) != len(self._states):
-                raise ModelError(
-                    f"initial belief marginals must name exactly the states {list(self._states)}, "
-                    f"got {list(b)}"
-                )
-            joint = np.ones(())
-            for s in self._states:
-                m = check_distribution(as_float_array(b[s], f"initial marginal of {s!r}"), f"initial marginal of {s!r}")
-                if m.shape != (self.card(s),):
-                    raise ModelError(f"initial marginal of {s!r} has shape {m.shape}; expected ({self.card(s)},)")
-                joint = np.multiply.outer(joint, m)
-            b = joint
+            b = validation.joint_of_marginals(self._vars, self._states, b)
         out = self.validate_belief(b, what="initial belief")
         out.flags.writeable = False
         return out
@@ -380,28 +278,23 @@ class DynamicDecisionNetwork:
                 return int(x)
             raise ValueError(f"{what} index {int(x)} out of range 0..{n - 1} (labels {list(labels)})")
         if isinstance(x, str):
-            if x in labels:
-                first = labels.index(x)
-                if x in labels[first + 1:]:
-                    raise ValueError(f"{what} label {x!r} is ambiguous: joint {what}s {first} and "
-                                     f"{labels.index(x, first + 1)} both read {x!r} (a value holds ','); give a "
-                                     f"tuple of per-variable values or the joint index")
-                return first
-            if x.isdigit() and int(x) < n:
-                return int(x)
-            raise ValueError(f"unknown {what} {x!r}; known: {list(labels)}")
+            return _resolve_label(x, labels, what)
         if isinstance(x, tuple) and len(x) == len(names):
-            idx = []
-            for name, val in zip(names, x):
-                vals = self._vars[name].values
-                if val in vals:
-                    idx.append(vals.index(val))
-                elif isinstance(val, (int, np.integer)) and 0 <= val < len(vals):
-                    idx.append(int(val))
-                else:
-                    raise ValueError(f"unknown value {val!r} of {what} variable {name!r}")
-            return int(np.ravel_multi_index(idx, tuple(self.card(m) for m in names)))
+            return self._resolve_values(x, names, what)
         raise ValueError(f"cannot read {x!r} as a {what}; give an index 0..{n - 1} or one of {list(labels)}")
+
+    def _resolve_values(self, x: tuple, names: tuple[str, ...], what: str) -> int:
+        """Joint index of a tuple of per-variable values (labels or value indices) of ``names``."""
+        idx = []
+        for name, val in zip(names, x):
+            vals = self._vars[name].values
+            if val in vals:
+                idx.append(vals.index(val))
+            elif isinstance(val, (int, np.integer)) and 0 <= val < len(vals):
+                idx.append(int(val))
+            else:
+                raise ValueError(f"unknown value {val!r} of {what} variable {name!r}")
+        return int(np.ravel_multi_index(idx, tuple(self.card(m) for m in names)))
 
     def validate_belief(self, belief: Any, *, what: str = "belief") -> np.ndarray:
         """Check ``belief`` is a distribution over the slice-t states; return it shaped.

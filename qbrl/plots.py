@@ -76,8 +76,25 @@ def plot_sampling_cost(ax, points: Sequence[Mapping[str, Any]], *, log: bool = F
     ``log`` the axes are log-log and O(1/P), O(1/sqrt P) reference lines (scaled to the
     classical and limit curves at the largest p) are drawn.
     """
-    methods = list(methods) if methods is not None else list(dict.fromkeys(p["method"] for p in points))
-    labels = dict(labels or {})
+    _method_lines(ax, points, methods, dict(labels or {}))
+    ps = sorted({float(p["p"]) for p in points})
+    lim = {float(p["p"]): float(p["limit"]) for p in points if p.get("limit") is not None}
+    if limit and lim:
+        ax.plot(sorted(lim), [lim[p] for p in sorted(lim)], "k--", lw=1, label="limit C*(p)")
+    if log and ps:
+        _reference_lines(ax, ps, lim)
+    ax.set_xlabel("acceptance probability P(e)")
+    ax.set_ylabel("queries per accepted sample")
+    ax.set_title("log-log" if log else "linear")
+    ax.legend(fontsize=7)
+
+
+def _method_lines(ax, points: Sequence[Mapping[str, Any]], methods: Sequence[str] | None,
+                  labels: Mapping[str, str]) -> None:
+    """One line with error bars per method of figure type 1 (None: every method of ``points``, in
+    order of appearance; a method with no points: no line)."""
+    if methods is None:
+        methods = list(dict.fromkeys(p["method"] for p in points))
     for m in methods:
         pts = sorted((float(p["p"]), float(p["queries_per_accepted"]), float(p.get("stderr") or 0.0))
                      for p in points if p["method"] == m)
@@ -85,21 +102,16 @@ def plot_sampling_cost(ax, points: Sequence[Mapping[str, Any]], *, log: bool = F
             continue
         ps, cs, es = zip(*pts)
         ax.errorbar(ps, cs, yerr=es, marker="o", ms=4, capsize=2, label=labels.get(m, m))
-    ps = sorted({float(p["p"]) for p in points})
-    lim = {float(p["p"]): float(p["limit"]) for p in points if p.get("limit") is not None}
-    if limit and lim:
-        ax.plot(sorted(lim), [lim[p] for p in sorted(lim)], "k--", lw=1, label="limit C*(p)")
-    if log and ps:
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        top = ps[-1]
-        q0 = lim.get(top, 1.0 / math.sqrt(top))
-        ax.plot(ps, [1.0 / p for p in ps], ":", color="grey", label="O(1/P)")
-        ax.plot(ps, [q0 * math.sqrt(top / p) for p in ps], "-.", color="grey", label="O(1/sqrt P)")
-    ax.set_xlabel("acceptance probability P(e)")
-    ax.set_ylabel("queries per accepted sample")
-    ax.set_title("log-log" if log else "linear")
-    ax.legend(fontsize=7)
+
+
+def _reference_lines(ax, ps: Sequence[float], lim: Mapping[float, float]) -> None:
+    """Log-log axes and the O(1/P), O(1/sqrt P) lines, the latter through the limit at the largest p."""
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    top = ps[-1]
+    q0 = lim.get(top, 1.0 / math.sqrt(top))
+    ax.plot(ps, [1.0 / p for p in ps], ":", color="grey", label="O(1/P)")
+    ax.plot(ps, [q0 * math.sqrt(top / p) for p in ps], "-.", color="grey", label="O(1/sqrt P)")
 
 
 def plot_difference(ax, t: Any, curves: Mapping[str, Any], *, ylabel: str, title: str = "",
@@ -167,28 +179,72 @@ def _mixing(problem: str) -> float | None:
     return None if v is None else float(v)
 
 
+OMEGA_EFF = "effective observations Ω_eff = (c_l / q_l)²"
+
+
+def _omega_errorbar(ax, rows: Sequence[Any], value, sem, **style) -> None:
+    """Error bars of ``value(row)`` ± ``sem(row)`` (None: 0) at each row's Ω_eff."""
+    ax.errorbar([r["omega_eff"] for r in rows], [value(r) for r in rows], yerr=[sem(r) or 0.0 for r in rows],
+                **style)
+
+
+def _on_aer(row: Mapping[str, Any]) -> bool:
+    return row["backend"] != "ideal"
+
+
+def _ideal_then_aer(items: Sequence[Any], row=lambda item: item):
+    """``(aer, group)``: the items of ideal rows, then those of Aer rows (empty groups left out)."""
+    for aer in (False, True):
+        group = [x for x in items if _on_aer(row(x)) == aer]
+        if group:
+            yield aer, group
+
+
+def _backend_style(aer: bool) -> dict[str, Any]:
+    """Ideal rows drawn as filled circles, Aer rows as hollow squares."""
+    return {"fmt": "s", "mfc": "none"} if aer else {"fmt": "o", "mfc": None}
+
+
+def _aer_label(label: str, aer: bool) -> str:
+    return label + (" (Aer circuits)" if aer else "")
+
+
+def _log_log_omega(ax, ylabel: str, title: str) -> None:
+    """Log-log axes over Ω_eff, their labels, title and legend."""
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(OMEGA_EFF)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+
+
 def plot_advantage_ratio(ax, rows: Sequence[Mapping[str, Any]], law: Mapping[str, Any], *,
                          schedule: str = "exponential") -> None:
     """Cost ratio (classical rejection ÷ quantum) vs Ω_eff = (c_l/q_l)², log-log, error bars ± 1
     s.e.m. over runs; ideal and Aer rows, the ceiling (optimal k at the exact P(e)), the fitted law
     and the no-overhead line c_l/q_l = √Ω_eff."""
-    ideal = [r for r in rows if r["backend"] == "ideal" and r["cost_ratio"].get(schedule)]
-    aer = [r for r in rows if r["backend"] != "ideal" and r["cost_ratio"].get(schedule)]
+    measured = [r for r in rows if r["cost_ratio"].get(schedule)]
     xs = [r["omega_eff"] for r in rows if r["omega_eff"] > 0]
     if not xs:
         return
-    for group, marker, label in ((ideal, "o", f"{schedule} search, ideal backend"),
-                                 (aer, "s", f"{schedule} search, Aer circuits")):
-        if group:
-            ax.errorbar([r["omega_eff"] for r in group], [r["cost_ratio"][schedule] for r in group],
-                        yerr=[r["cost_ratio_sem"][schedule] or 0.0 for r in group], fmt=marker, ms=5,
-                        capsize=2, label=label, mfc="none" if marker == "s" else None)
-    ceil = [r for r in ideal if r["cost_ratio"].get("ceiling")]
+    labels = {False: f"{schedule} search, ideal backend", True: f"{schedule} search, Aer circuits"}
+    for aer, group in _ideal_then_aer(measured):
+        style = _backend_style(aer)
+        _omega_errorbar(ax, group, lambda r: r["cost_ratio"][schedule], lambda r: r["cost_ratio_sem"][schedule],
+                        fmt=style["fmt"], ms=5, capsize=2, label=labels[aer], mfc=style["mfc"])
+    ceil = [r for r in measured if not _on_aer(r) and r["cost_ratio"].get("ceiling")]
     if ceil:
-        ax.errorbar([r["omega_eff"] for r in ceil], [r["cost_ratio"]["ceiling"] for r in ceil],
-                    yerr=[r["cost_ratio_sem"]["ceiling"] or 0.0 for r in ceil], fmt="^", ms=4, capsize=2,
-                    alpha=0.7, label="ceiling: optimal k given the exact P(e), ideal")
-    grid = np.geomspace(min(xs + [1.0]), max(xs) * 1.3, 50)
+        _omega_errorbar(ax, ceil, lambda r: r["cost_ratio"]["ceiling"], lambda r: r["cost_ratio_sem"]["ceiling"],
+                        fmt="^", ms=4, capsize=2, alpha=0.7, label="ceiling: optimal k given the exact P(e), ideal")
+    _law_lines(ax, np.geomspace(min(xs + [1.0]), max(xs) * 1.3, 50), law)
+    ax.axhline(1.0, color="grey", lw=0.6)
+    _log_log_omega(ax, "cost ratio: classical ÷ quantum queries per sample",
+                   "Real cost ratio vs effective |Ω| (error bars: ± 1 s.e.m. over runs)")
+
+
+def _law_lines(ax, grid: np.ndarray, law: Mapping[str, Any]) -> None:
+    """The no-overhead line √Ω_eff and, where fitted, the √ law and the free power law."""
     ax.plot(grid, np.sqrt(grid), "k:", lw=1, label="c_l/q_l = √Ω_eff (no schedule overhead)")
     if law.get("overhead"):
         ax.plot(grid, np.sqrt(grid) / law["overhead"], "k--", lw=1,
@@ -196,89 +252,85 @@ def plot_advantage_ratio(ax, rows: Sequence[Mapping[str, Any]], law: Mapping[str
     if law.get("slope") is not None:
         ax.plot(grid, np.exp(law["intercept"]) * grid ** law["slope"], "C3-", lw=0.8, alpha=0.7,
                 label=f"free fit: slope {law['slope']:.2f} ± {law['slope_sem']:.2f}")
-    ax.axhline(1.0, color="grey", lw=0.6)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("effective observations Ω_eff = (c_l / q_l)²")
-    ax.set_ylabel("cost ratio: classical ÷ quantum queries per sample")
-    ax.set_title("Real cost ratio vs effective |Ω| (error bars: ± 1 s.e.m. over runs)")
-    ax.legend(fontsize=7)
+
+
+def _noise_group(problem: str) -> str:
+    """The legend group of a row in :func:`plot_weighted_ratio`: a ``search:`` row's sensor noise."""
+    noise = _spec_value(problem, "noise") if problem.startswith("search:") else None
+    return f"search, sensor noise {float(noise):g}" if noise is not None else "other problems"
 
 
 def plot_weighted_ratio(ax, rows: Sequence[Mapping[str, Any]]) -> None:
     """Ratio against likelihood weighting (weighting's queries per effective sample ÷ quantum's)
     vs Ω_eff; above 1 the quantum sampler wins. ``search:`` rows are grouped by sensor noise,
     Aer rows drawn hollow. Error bars ± 1 s.e.m. over runs."""
-    pts = [r for r in rows if r.get("weighted_ratio")]
     groups: dict[str, list] = {}
-    for r in pts:
-        noise = _spec_value(r["problem"], "noise") if r["problem"].startswith("search:") else None
-        key = f"search, sensor noise {float(noise):g}" if noise is not None else "other problems"
-        groups.setdefault(key, []).append(r)
+    for r in rows:
+        if r.get("weighted_ratio"):
+            groups.setdefault(_noise_group(r["problem"]), []).append(r)
     order = sorted(groups, key=lambda k: (k == "other problems", k))
     for i, key in enumerate(order):
-        for aer in (False, True):
-            g = [r for r in groups[key] if (r["backend"] != "ideal") == aer]
-            if g:
-                ax.errorbar([r["omega_eff"] for r in g], [r["weighted_ratio"] for r in g],
-                            yerr=[r["weighted_ratio_sem"] or 0.0 for r in g], fmt="s" if aer else "o", ms=5,
-                            capsize=2, color=f"C{i}", mfc="none" if aer else None,
-                            label=key + (" (Aer circuits)" if aer else ""))
+        for aer, g in _ideal_then_aer(groups[key]):
+            _omega_errorbar(ax, g, lambda r: r["weighted_ratio"], lambda r: r["weighted_ratio_sem"], ms=5,
+                            capsize=2, color=f"C{i}", label=_aer_label(key, aer), **_backend_style(aer))
     ax.axhline(1.0, color="grey", lw=0.8)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("effective observations Ω_eff = (c_l / q_l)²")
-    ax.set_ylabel("weighting ÷ quantum (queries per effective sample)")
-    ax.set_title("Against likelihood weighting (> 1: quantum wins; ± 1 s.e.m.)")
-    ax.legend(fontsize=7)
+    _log_log_omega(ax, "weighting ÷ quantum (queries per effective sample)",
+                   "Against likelihood weighting (> 1: quantum wins; ± 1 s.e.m.)")
+
+
+def _verdict_families(rows: Sequence[Mapping[str, Any]], key: str) -> dict[str, list]:
+    """``family -> [(row, interval)]`` of the rows whose verdict has a ``key`` mean."""
+    fams: dict[str, list] = {}
+    for r in rows:
+        iv = r.get("verdict", {}).get(key, {})
+        if iv.get("mean") is not None:
+            fam = r["problem"].split(":")[0] if ":" in r["problem"] else "bundled / files"
+            fams.setdefault(fam, []).append((r, iv))
+    return fams
+
+
+def _interval_bars(intervals: Sequence[Mapping[str, Any]]) -> tuple[np.ndarray, list]:
+    """Means and asymmetric error bars of the intervals (a missing end: the mean; the low end kept
+    above 10⁻³ of the mean, for the log axis)."""
+    y = np.array([iv["mean"] for iv in intervals])
+    lo = np.array([iv["low"] if iv.get("low") is not None else iv["mean"] for iv in intervals])
+    hi = np.array([iv["high"] if iv.get("high") is not None else iv["mean"] for iv in intervals])
+    lo = np.minimum(lo, y)
+    return y, [y - np.maximum(lo, y * 1e-3), hi - y]
 
 
 def plot_verdict(ax, rows: Sequence[Mapping[str, Any]], unit: str = "queries") -> None:
     """The verdict's paired ratio best classical ÷ quantum (``unit`` "queries": queries against
     queries; "operations": evaluations against CX) vs Ω_eff, one colour per family, Aer rows
     hollow; error bars the Student-t 95 % intervals. Above 1 the quantum sampler wins."""
-    key = f"{unit}_ratio"
-    fams: dict[str, list] = {}
-    for r in rows:
-        iv = r.get("verdict", {}).get(key, {})
-        if iv.get("mean") is None:
-            continue
-        fam = r["problem"].split(":")[0] if ":" in r["problem"] else "bundled / files"
-        fams.setdefault(fam, []).append((r, iv))
+    fams = _verdict_families(rows, f"{unit}_ratio")
     for i, fam in enumerate(sorted(fams)):
-        for aer in (False, True):
-            g = [(r, iv) for r, iv in fams[fam] if (r["backend"] != "ideal") == aer]
-            if not g:
-                continue
-            y = np.array([iv["mean"] for _, iv in g])
-            lo = np.array([iv["low"] if iv.get("low") is not None else iv["mean"] for _, iv in g])
-            hi = np.array([iv["high"] if iv.get("high") is not None else iv["mean"] for _, iv in g])
-            lo = np.minimum(lo, y)
-            ax.errorbar([r["omega_eff"] for r, _ in g], y, yerr=[y - np.maximum(lo, y * 1e-3), hi - y],
-                        fmt="s" if aer else "o", ms=5, capsize=2, color=f"C{i % 10}", mfc="none" if aer else None,
-                        label=fam + (" (Aer circuits)" if aer else ""))
+        for aer, g in _ideal_then_aer(fams[fam], row=lambda item: item[0]):
+            y, yerr = _interval_bars([iv for _, iv in g])
+            ax.errorbar([r["omega_eff"] for r, _ in g], y, yerr=yerr, ms=5, capsize=2, color=f"C{i % 10}",
+                        label=_aer_label(fam, aer), **_backend_style(aer))
     ax.axhline(1.0, color="grey", lw=0.8)
     if unit == "queries":
         ax.axhline(2.0, color="grey", lw=0.6, ls=":")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("effective observations Ω_eff = (c_l / q_l)²")
     what = "queries ÷ queries" if unit == "queries" else "evaluations ÷ CX"
-    ax.set_ylabel(f"best classical ÷ quantum ({what})")
-    ax.set_title(f"Verdict in {unit} (> 1: quantum wins; 95 % t intervals)")
-    ax.legend(fontsize=7)
+    _log_log_omega(ax, f"best classical ÷ quantum ({what})", f"Verdict in {unit} (> 1: quantum wins; 95 % t intervals)")
+
+
+def _mixing_families(rows: Sequence[Mapping[str, Any]]) -> dict[tuple, list]:
+    """``search:`` ideal rows grouped by their spec without ``mix=``: ``spec -> [(mix, row)]``."""
+    fam: dict[tuple, list] = {}
+    for r in rows:
+        m = _mixing(r["problem"])
+        if m is not None and not _on_aer(r):
+            key = tuple(p for p in r["problem"].split(":", 1)[1].split(",") if not p.startswith("mix="))
+            fam.setdefault(key, []).append((m, r))
+    return fam
 
 
 def plot_ratio_vs_mixing(ax, rows: Sequence[Mapping[str, Any]]) -> bool:
     """Cost ratios vs the mixing probability of the ``search:`` rows that differ only in ``mix``
     (the largest such family); error bars ± 1 s.e.m. over runs. False if there is none."""
-    fam: dict[tuple, list] = {}
-    for r in rows:
-        m = _mixing(r["problem"])
-        if m is None or r["backend"] != "ideal":
-            continue
-        key = tuple(p for p in r["problem"].split(":", 1)[1].split(",") if not p.startswith("mix="))
-        fam.setdefault(key, []).append((m, r))
+    fam = _mixing_families(rows)
     if not fam:
         return False
     key, pts = max(fam.items(), key=lambda kv: len(kv[1]))

@@ -56,6 +56,9 @@ class SamplingStats:
         k (quantum rejection sampling fills it on every backend; see :attr:`k_accepted_counts`).
         With ``k_histogram`` it is the whole likelihood of P(e) the shots hold
         (:func:`qbrl.quantum.estimate_p`). Empty where not recorded; merging sums it per k.
+    weighted_draws: the draws whose outcome is a weight, not an acceptance (the weighted
+        samplers set it to their queries): what a record *is* lives in its fields, never in its
+        ``backend`` label, so merging and P(e) estimates read these.
     """
 
     queries: int = 0
@@ -73,50 +76,58 @@ class SamplingStats:
     evaluations: int = 0
     cx: int = 0
     k_accepted: tuple[tuple[int, int], ...] = field(default=())
+    weighted_draws: int = 0
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            if f.name in ("k_histogram", "k_accepted", "backend", "wall_s", "simulation_s", "ess", "effective"):
-                continue
-            v = getattr(self, f.name)
-            if int(v) != v or v < 0:
-                raise ValueError(f"SamplingStats.{f.name} must be a non-negative int, got {v!r}")
-            object.__setattr__(self, f.name, int(v))
+            if f.name not in _NOT_COUNTED:
+                object.__setattr__(self, f.name, _count(f.name, getattr(self, f.name)))
         if self.wall_s < 0:
             raise ValueError(f"SamplingStats.wall_s must be >= 0, got {self.wall_s}")
-        if not (self.ess >= 0 and self.ess <= self.accepted * (1 + 1e-9)):
-            raise ValueError(f"SamplingStats.ess must lie in [0, accepted={self.accepted}], got {self.ess!r}")
+        self._check_at_most_accepted("ess", self.ess)
         object.__setattr__(self, "ess", float(self.ess))
         eff = float(self.accepted) if self.effective is None else float(self.effective)
-        if not (eff >= 0 and eff <= self.accepted * (1 + 1e-9)):
-            raise ValueError(f"SamplingStats.effective must lie in [0, accepted={self.accepted}], got {eff!r}")
+        self._check_at_most_accepted("effective", eff)
         object.__setattr__(self, "effective", eff)
-        hist = self.k_histogram
-        if isinstance(hist, Mapping):
-            hist = tuple(sorted((int(k), int(c)) for k, c in hist.items() if c))
-            object.__setattr__(self, "k_histogram", hist)
-        acc = self.k_accepted
-        if isinstance(acc, Mapping):
-            acc = tuple(sorted((int(k), int(c)) for k, c in acc.items() if c))
-            object.__setattr__(self, "k_accepted", acc)
-        if acc:
-            shots_at = dict(hist)
-            bad = [(k, c) for k, c in acc if c < 0 or c > shots_at.get(k, 0)]
-            if bad or sum(c for _, c in acc) > self.accepted:
-                raise ValueError(f"SamplingStats: k_accepted {acc} exceeds the shots per k {hist} or "
-                                 f"accepted={self.accepted}")
+        object.__setattr__(self, "k_histogram", _pairs(self.k_histogram))
+        object.__setattr__(self, "k_accepted", _pairs(self.k_accepted))
+        self._check_k_accepted()
         if self.accepted > self.shots:
             raise ValueError(f"SamplingStats: accepted ({self.accepted}) > shots ({self.shots})")
-        if hist:
-            shots = sum(c for _, c in hist)
-            queries = sum((2 * k + 1) * c for k, c in hist)
-            iters = sum(k * c for k, c in hist)
-            if (shots, queries, iters) != (self.shots, self.queries, self.grover_iterations):
-                raise ValueError(
-                    "SamplingStats: k_histogram implies shots/queries/iterations "
-                    f"{shots}/{queries}/{iters}, record says "
-                    f"{self.shots}/{self.queries}/{self.grover_iterations}"
-                )
+        if self.weighted_draws > self.queries:
+            raise ValueError(f"SamplingStats: weighted_draws ({self.weighted_draws}) > queries ({self.queries})")
+        self._check_k_histogram()
+
+    def _check_at_most_accepted(self, name: str, value: float) -> None:
+        """``value`` (of field ``name``: effective samples) lies in [0, accepted]."""
+        if not (value >= 0 and value <= self.accepted * (1 + 1e-9)):
+            raise ValueError(f"SamplingStats.{name} must lie in [0, accepted={self.accepted}], got {value!r}")
+
+    def _check_k_accepted(self) -> None:
+        """No k accepts more shots than it ran, and all k together no more than ``accepted``."""
+        hist, acc = self.k_histogram, self.k_accepted
+        if not acc:
+            return
+        shots_at = dict(hist)
+        bad = [(k, c) for k, c in acc if c < 0 or c > shots_at.get(k, 0)]
+        if bad or sum(c for _, c in acc) > self.accepted:
+            raise ValueError(f"SamplingStats: k_accepted {acc} exceeds the shots per k {hist} or "
+                             f"accepted={self.accepted}")
+
+    def _check_k_histogram(self) -> None:
+        """A k histogram fixes the shots (Σ c), queries (Σ (2k + 1) c) and iterations (Σ k c)."""
+        hist = self.k_histogram
+        if not hist:
+            return
+        shots = sum(c for _, c in hist)
+        queries = sum((2 * k + 1) * c for k, c in hist)
+        iters = sum(k * c for k, c in hist)
+        if (shots, queries, iters) != (self.shots, self.queries, self.grover_iterations):
+            raise ValueError(
+                "SamplingStats: k_histogram implies shots/queries/iterations "
+                f"{shots}/{queries}/{iters}, record says "
+                f"{self.shots}/{self.queries}/{self.grover_iterations}"
+            )
 
     @classmethod
     def classical(cls, *, queries: int, accepted: int, wall_s: float = 0.0, evaluations: int = 0) -> SamplingStats:
@@ -150,6 +161,7 @@ class SamplingStats:
         return cls(
             queries=queries, accepted=nonzero, shots=queries, wall_s=wall_s,
             k_histogram=((0, queries),) if queries else (), backend=backend, ess=ess, effective=ess,
+            weighted_draws=queries,
             evaluations=evaluations,
         )
 
@@ -194,23 +206,10 @@ class SamplingStats:
             return cls()
         if len(parts) == 1:
             return parts[0]
-        hist: dict[int, int] = {}
-        acc: dict[int, int] = {}
-        for p in parts:
-            for k, c in p.k_histogram:
-                hist[k] = hist.get(k, 0) + c
-            for k, c in p.k_accepted:
-                acc[k] = acc.get(k, 0) + c
+        summed = {name: sum(getattr(p, name) for p in parts) for name in _SUMMED}
         names = sorted({n for p in parts for n in p.backend.split("+") if n})
-        return cls(
-            queries=sum(p.queries for p in parts), accepted=sum(p.accepted for p in parts),
-            shots=sum(p.shots for p in parts), grover_iterations=sum(p.grover_iterations for p in parts),
-            sampler_jobs=sum(p.sampler_jobs for p in parts), circuits=sum(p.circuits for p in parts),
-            wall_s=sum(p.wall_s for p in parts), k_histogram=tuple(sorted(hist.items())), backend="+".join(names),
-            simulation_s=sum(p.simulation_s for p in parts), ess=sum(p.ess for p in parts),
-            effective=sum(p.effective for p in parts), evaluations=sum(p.evaluations for p in parts),
-            cx=sum(p.cx for p in parts), k_accepted=tuple(sorted(acc.items())),
-        )
+        return cls(**summed, k_histogram=_merged(p.k_histogram for p in parts), backend="+".join(names),
+                   k_accepted=_merged(p.k_accepted for p in parts))
 
     def __add__(self, other: SamplingStats) -> SamplingStats:
         if not isinstance(other, SamplingStats):
@@ -240,7 +239,36 @@ class SamplingStats:
             "evaluations": self.evaluations,
             "cx": self.cx,
             "k_accepted": {str(k): c for k, c in self.k_accepted},
+            "weighted_draws": self.weighted_draws,
         }
+
+
+_PAIRS = ("k_histogram", "k_accepted")  # sorted (k, count) pairs, merged per k
+_NOT_COUNTED = (*_PAIRS, "backend", "wall_s", "simulation_s", "ess", "effective")  # the rest are counts
+_SUMMED = tuple(f.name for f in fields(SamplingStats) if f.name not in (*_PAIRS, "backend"))
+
+
+def _count(name: str, value) -> int:
+    """``value`` of the count field ``name`` as an int (an integral, non-negative number)."""
+    if int(value) != value or value < 0:
+        raise ValueError(f"SamplingStats.{name} must be a non-negative int, got {value!r}")
+    return int(value)
+
+
+def _pairs(counts) -> tuple[tuple[int, int], ...]:
+    """Sorted ``(k, count)`` pairs of a ``{k: count}`` mapping (zero counts dropped); pairs as given."""
+    if isinstance(counts, Mapping):
+        return tuple(sorted((int(k), int(c)) for k, c in counts.items() if c))
+    return counts
+
+
+def _merged(histograms) -> tuple[tuple[int, int], ...]:
+    """Σ per k of many sorted ``(k, count)`` pair tuples."""
+    out: dict[int, int] = {}
+    for hist in histograms:
+        for k, c in hist:
+            out[k] = out.get(k, 0) + c
+    return tuple(sorted(out.items()))
 
 
 def tree_factors(p) -> tuple[float, float]:

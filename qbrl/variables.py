@@ -37,6 +37,57 @@ def next_name(state: str) -> str:
     return f"{state}'"
 
 
+def _value_tuple(name: str, values: object) -> tuple:
+    """``values`` as a tuple: a list of values, not a string, of at most :data:`MAX_VALUES`."""
+    if isinstance(values, (str, bytes)):
+        raise ModelError(f"variable {name!r}: values must be a list of values, got the string "
+                         f"{values!r} (write [{', '.join(repr(c) for c in str(values)[:3])}, ...] "
+                         "if you meant its characters)")
+    try:
+        out = tuple(values)
+    except TypeError:
+        raise ModelError(f"variable {name!r}: values must be a list, got {type(values).__name__} "
+                         f"{values!r}") from None
+    if len(out) > MAX_VALUES:
+        raise ModelError(f"variable {name!r} has {len(out)} values; at most {MAX_VALUES} are allowed")
+    return out
+
+
+def _check_distinct(name: str, values: tuple) -> None:
+    """The values are hashable and distinct."""
+    try:
+        distinct = len(set(values))
+    except TypeError:
+        bad = next(v for v in values if not _hashable(v))
+        raise ModelError(f"variable {name!r}: value {bad!r} is not a plain label "
+                         "(use strings or numbers)") from None
+    if distinct != len(values):
+        raise ModelError(f"variable {name!r} has duplicate values {values!r}")
+
+
+def _check_labels(name: str, values: tuple) -> None:
+    """Labels are usable, and one whose text is an integer stands at that position (see
+    :data:`LABEL_RULE`: one meaning for "1" and 1)."""
+    for i, v in enumerate(values):
+        if isinstance(v, bool) or isinstance(v, float) and not math.isfinite(v):
+            raise ModelError(f"variable {name!r}: value {v!r} is not a usable label (use strings)")
+        text = str(v)
+        if text.isdigit() and int(text) != i:
+            raise ModelError(
+                f"variable {name!r}: value {v!r} at position {i} looks like an index; integer "
+                f"labels must be 0..{len(values) - 1} in order (an int is always an index), "
+                "so use non-numeric labels such as 'v1' or list them in order")
+
+
+def _check_rewards(name: str, values: tuple) -> None:
+    """Reward values are finite numbers."""
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise ModelError(f"reward variable {name!r} has non-numeric value {v!r}")
+        if not math.isfinite(float(v)):
+            raise ModelError(f"reward variable {name!r} has non-finite value {v!r}")
+
+
 @dataclass(frozen=True)
 class Variable:
     """A discrete variable of a DDN.
@@ -54,18 +105,7 @@ class Variable:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ModelError(f"variable name must be a non-empty string, got {self.name!r}")
-        if isinstance(self.values, (str, bytes)):
-            raise ModelError(f"variable {self.name!r}: values must be a list of values, got the string "
-                             f"{self.values!r} (write [{', '.join(repr(c) for c in str(self.values)[:3])}, ...] "
-                             "if you meant its characters)")
-        try:
-            values = tuple(self.values)
-        except TypeError:
-            raise ModelError(f"variable {self.name!r}: values must be a list, got {type(self.values).__name__} "
-                             f"{self.values!r}") from None
-        if len(values) > MAX_VALUES:
-            raise ModelError(f"variable {self.name!r} has {len(values)} values; at most {MAX_VALUES} are allowed")
-        object.__setattr__(self, "values", values)
+        object.__setattr__(self, "values", _value_tuple(self.name, self.values))
         if self.role not in ROLES:
             raise ModelError(f"variable {self.name!r}: role must be one of {ROLES}, got {self.role!r}")
         if self.prev is not None and self.role != "state":
@@ -76,30 +116,11 @@ class Variable:
                 f"variable {self.name!r} ({self.role}) needs at least {least} values, "
                 f"got {len(self.values)}"
             )
-        try:
-            distinct = len(set(self.values))
-        except TypeError:
-            bad = next(v for v in self.values if not _hashable(v))
-            raise ModelError(f"variable {self.name!r}: value {bad!r} is not a plain label "
-                             "(use strings or numbers)") from None
-        if distinct != len(self.values):
-            raise ModelError(f"variable {self.name!r} has duplicate values {self.values!r}")
-        if self.role != "reward":
-            for i, v in enumerate(self.values):  # one meaning for "1" and 1: see label_rule
-                if isinstance(v, bool) or isinstance(v, float) and not math.isfinite(v):
-                    raise ModelError(f"variable {self.name!r}: value {v!r} is not a usable label (use strings)")
-                text = str(v)
-                if text.isdigit() and int(text) != i:
-                    raise ModelError(
-                        f"variable {self.name!r}: value {v!r} at position {i} looks like an index; integer "
-                        f"labels must be 0..{len(self.values) - 1} in order (an int is always an index), "
-                        "so use non-numeric labels such as 'v1' or list them in order")
+        _check_distinct(self.name, self.values)
         if self.role == "reward":
-            for v in self.values:
-                if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-                    raise ModelError(f"reward variable {self.name!r} has non-numeric value {v!r}")
-                if not math.isfinite(float(v)):
-                    raise ModelError(f"reward variable {self.name!r} has non-finite value {v!r}")
+            _check_rewards(self.name, self.values)
+        else:
+            _check_labels(self.name, self.values)
 
     @property
     def card(self) -> int:
@@ -123,6 +144,23 @@ def as_float_array(x: object, what: str) -> np.ndarray:
     return arr
 
 
+def _small_and_normalised(arr: np.ndarray) -> bool:
+    """Whether ``arr`` is a vector of at most 64 non-negative entries summing to 1 within :data:`SUM_TOL`."""
+    if arr.ndim != 1 or arr.size > 64:
+        return False
+    vals = arr.tolist()
+    total = sum(vals)
+    return math.isfinite(total) and min(vals) >= 0 and abs(total - 1.0) <= SUM_TOL
+
+
+def _check_entries(arr: np.ndarray, sums: np.ndarray, what: str) -> None:
+    """Entries are finite and non-negative (``sums``: ``arr``'s sums, finite unless an entry is not)."""
+    if not np.isfinite(sums).all() and not np.all(np.isfinite(arr)):
+        raise ModelError(f"{what}: contains NaN or infinite entries")
+    if arr.size and arr.min() < 0:
+        raise ModelError(f"{what}: contains negative entries (min {arr.min():.3g})")
+
+
 def check_distribution(p: np.ndarray, what: str, *, axis: int = -1) -> np.ndarray:
     """Validate non-negative finite entries summing to 1 along ``axis``; return a float copy.
 
@@ -131,16 +169,10 @@ def check_distribution(p: np.ndarray, what: str, *, axis: int = -1) -> np.ndarra
     """
     arr = np.array(p if isinstance(p, np.ndarray) and p.dtype.kind in "fiub" else as_float_array(p, what),
                    dtype=float)
-    if arr.ndim == 1 and arr.size <= 64:  # fast path for small beliefs (hot in planning)
-        vals = arr.tolist()
-        total = sum(vals)
-        if math.isfinite(total) and min(vals) >= 0 and abs(total - 1.0) <= SUM_TOL:
-            return arr
+    if _small_and_normalised(arr):  # fast path for small beliefs (hot in planning)
+        return arr
     sums = arr.sum(axis=axis, keepdims=True)
-    if not np.isfinite(sums).all() and not np.all(np.isfinite(arr)):
-        raise ModelError(f"{what}: contains NaN or infinite entries")
-    if arr.size and arr.min() < 0:
-        raise ModelError(f"{what}: contains negative entries (min {arr.min():.3g})")
+    _check_entries(arr, sums, what)
     err = np.abs(sums - 1.0)
     worst = float(err.max()) if err.size else 0.0
     if worst > RENORM_TOL:

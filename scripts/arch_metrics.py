@@ -5,7 +5,7 @@
 - **import circles**: strongly connected components (more than one module) of the graph of every
   ``import`` in ``qbrl/`` between qbrl modules, lazy imports inside functions included; a
   ``from pkg import name`` where ``pkg/name.py`` exists is an edge to that module as well as
-  to ``pkg/__init__``;
+  to ``pkg/__init__``; imports under ``if TYPE_CHECKING:`` (typing only) are not edges;
 - **long modules**: more than 400 lines; **long functions**: more than 60 lines (``def`` to
   its last line, docstring and nested functions included);
 - **complex functions**: cyclomatic complexity above 12, counted as McCabe does (1 + one per
@@ -46,13 +46,31 @@ def _exists(root: Path, name: str) -> bool:
     return base.with_suffix(".py").exists() or (base / "__init__.py").exists()
 
 
+def _runtime_nodes(tree: ast.AST):
+    """Every node of ``tree`` but the bodies of ``if TYPE_CHECKING:`` (imports for typing only)."""
+    stack = [tree]
+    while stack:
+        node = stack.pop()
+        yield node
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.If) and _is_type_checking(child.test):
+                stack.extend(child.orelse)
+                continue
+            stack.append(child)
+
+
+def _is_type_checking(test: ast.expr) -> bool:
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+
+
 def imports_of(root: Path, path: Path) -> set[str]:
     """qbrl modules ``path`` imports anywhere in its body (lazy imports included)."""
     me = module_name(root, path)
     package = me if path.name == "__init__.py" else me.rpartition(".")[0]
     top = root.name
     out: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    for node in _runtime_nodes(ast.parse(path.read_text(encoding="utf-8"))):
         if isinstance(node, ast.Import):
             for a in node.names:
                 if a.name == top or a.name.startswith(top + "."):
@@ -159,22 +177,20 @@ def complexity(fn: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
 
 def functions(root: Path):
     """``(path, qualified name, line, lines, complexity)`` of every function in the package."""
+    def walk(node, prefix, rel):
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                name = f"{prefix}{child.name}"
+                yield rel, name, child.lineno, child.end_lineno - child.lineno + 1, complexity(child)
+                yield from walk(child, name + ".", rel)
+            elif isinstance(child, ast.ClassDef):
+                yield from walk(child, f"{prefix}{child.name}.", rel)
+            else:
+                yield from walk(child, prefix, rel)
+
     for path in sorted(root.rglob("*.py")):
         tree = ast.parse(path.read_text(encoding="utf-8"))
-
-        def walk(node, prefix):
-            for child in ast.iter_child_nodes(node):
-                if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
-                    name = f"{prefix}{child.name}"
-                    yield (str(path.relative_to(root.parent)), name, child.lineno,
-                           child.end_lineno - child.lineno + 1, complexity(child))
-                    yield from walk(child, name + ".")
-                elif isinstance(child, ast.ClassDef):
-                    yield from walk(child, f"{prefix}{child.name}.")
-                else:
-                    yield from walk(child, prefix)
-
-        yield from walk(tree, "")
+        yield from walk(tree, "", str(path.relative_to(root.parent)))
 
 
 def metrics(root: Path) -> dict:

@@ -34,6 +34,7 @@ from qbrl.experiments.cost_points import METHODS, RUNS_PER_POINT, chain, cost_po
 from qbrl.io import save_figure
 from qbrl.quantum import (
     BeliefQuery,
+    QuantumSampler,
     cost_limit,
     rejection_sample,
     sample_many,
@@ -75,7 +76,8 @@ def batching(rng) -> dict:
     d = qbrl.load("robot")
     b = d.initial_belief()
     qs = [BeliefQuery(d, b, a, o, accepted=5) for a in range(d.n_actions) for o in range(d.n_observations)]
-    res, info = sample_many(qs, backend="aer", rng=rng, return_info=True)
+    res = sample_many(qs, QuantumSampler.from_names("aer"), rng=rng)
+    info = res.info
     return {"queries": len(qs), "accepted_each": 5, "rounds": info.rounds, "sampler_jobs": info.jobs,
             "pubs": info.pubs, "wall_s": info.wall_s,
             "shots": sum(st.shots for _, st in res)}

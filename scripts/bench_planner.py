@@ -10,8 +10,9 @@ Agents timed (median seconds per decision over repetitions, each with its own se
   ``ideal`` backend (exact law, no circuits; gates counted from the compiled templates) / on
   Qiskit Aer (real circuits, one simulator call per round).
 
-Per problem (``--problems``, default tiger, robot, the shipped ``4x3.95`` and an
-observation-rich random network), every agent gets a freshly loaded network, so
+Per problem (``--problems``, default tiger, robot, the shipped Cassandra files of up to 60 states
+— tiger.95, 1d, network, shuttle.95, 4x3.95, hallway — and an observation-rich random network),
+every agent gets a freshly loaded network, so
 ``first_decision_s`` includes compiling every template the decision uses; then ``--warm``
 decisions (other seeds) compile what later decisions touch, and the median of the timed
 repetitions is the warm decision. ``belief_queries`` is the mean belief-update queries per
@@ -20,10 +21,18 @@ reports simulating (result metadata ``time_taken_execute``); the rest is Python:
 binding, decoding, the planner. Where one Aer decision takes over ``--aer-single-s`` seconds
 (default 60) only one is timed and ``aer_single`` says so.
 
+The Aer agent runs only where the belief-update circuit has at most ``--aer-max-qubits`` qubits
+(default 12; wider ones are the ladder's and ``docs/benchmarks.md``'s business).
+``string_path`` times ``rejection_sample`` on tiger with ``backend="aer"`` (a name, each call)
+against one reused executor. ``goals`` holds issue 17's speed goals with the measured values:
+the tiger Aer decision ≤ 3× the ideal one, the ideal decision ≤ 10× the classical one on every
+problem up to 60 states, a first decision ≤ 20× a warm one (ideal and Aer agents), and the
+string path as fast as a reused executor (≤ 1.2×).
+
 ``--json`` prints one object: ``median_s`` (tiger, keyed exact / classical / quantum_ideal /
 quantum_aer), ``ratios``, ``problems`` ({name: {"median_s", "first_decision_s", "belief_queries",
-"aer_simulation_share", "ratios", ...}}), the settings and platform. Ratios are measured in the
-same run (compare ratios, not absolute times, across machines).
+"aer_simulation_share", "ratios", ...}}), ``string_path``, ``goals``, the settings and platform.
+Ratios are measured in the same run (compare ratios, not absolute times, across machines).
 """
 
 from __future__ import annotations
@@ -41,7 +50,7 @@ from qbrl.planning import LookaheadPlanner
 
 PAPER_TIGER_S = 0.25
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_PROBLEMS = ("tiger", "robot", "4x3.95",
+DEFAULT_PROBLEMS = ("tiger", "robot", "tiger.95", "1d", "network", "shuttle.95", "4x3.95", "hallway",
                     "random:states=6,obs=6,max_parents=2,concentration=0.1")
 AGENTS = ("classical", "quantum_ideal", "quantum_aer")
 
@@ -51,11 +60,11 @@ def make_planner(agent: str, ddn, horizon: int, samples: int, threads: int | Non
     if agent == "exact":
         return LookaheadPlanner(ddn, horizon)
     if agent == "classical":
-        return LookaheadPlanner(ddn, horizon, belief="classical", **sampled)
+        return LookaheadPlanner.from_names(ddn, horizon, belief="classical", **sampled)
     if agent == "quantum_ideal":
-        return LookaheadPlanner(ddn, horizon, belief="quantum", backend="ideal", **sampled)
+        return LookaheadPlanner.from_names(ddn, horizon, belief="quantum", backend="ideal", **sampled)
     if agent == "quantum_aer":
-        return LookaheadPlanner(ddn, horizon, belief="quantum", backend="aer", threads=threads, **sampled)
+        return LookaheadPlanner.from_names(ddn, horizon, belief="quantum", backend="aer", threads=threads, **sampled)
     raise ValueError(agent)
 
 
@@ -104,6 +113,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="time only one Aer decision where the first takes longer (default 60 s)")
     ap.add_argument("--aer-threads", type=int, default=1,
                     help="Aer thread cap for quantum_aer (default 1; 0 = Aer's own default)")
+    ap.add_argument("--aer-max-qubits", type=int, default=12,
+                    help="run the Aer agent only on problems of at most this many qubits (default 12)")
+    ap.add_argument("--string-reps", type=int, default=100, help="rejection_sample calls per string-path timing")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
 
@@ -119,14 +131,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bench_planner: {spec} ...", file=sys.stderr, flush=True)
         name = Path(spec).name if spec.lower().endswith(".pomdp") else spec
         t0 = time.perf_counter()
-        res = {agent: time_agent(spec, agent, args) for agent in AGENTS}
-        ddn = qbrl.load(spec)
-        aer = res["quantum_aer"]
         from qbrl.compile import belief_update_template
 
+        ddn = qbrl.load(spec)
+        qubits = belief_update_template(ddn, 0, 0).layout.num_qubits
+        agents = [a for a in AGENTS if a != "quantum_aer" or qubits <= args.aer_max_qubits]
+        res = {agent: time_agent(spec, agent, args) for agent in agents}
+        aer = res.get("quantum_aer", {"simulation_s": 0.0, "wall_s": 0.0, "single": None, "reps": 0, "median_s": None})
         problems[name] = {
             "states": ddn.n_states, "actions": ddn.n_actions, "observations": ddn.n_observations,
-            "qubits": belief_update_template(ddn, 0, 0).layout.num_qubits,
+            "qubits": qubits,
             "median_s": {a: r["median_s"] for a, r in res.items()},
             "first_decision_s": {a: r["first_decision_s"] for a, r in res.items()},
             "belief_queries": {a: r["belief_queries"] for a, r in res.items()},
@@ -139,7 +153,9 @@ def main(argv: list[str] | None = None) -> int:
             },
             "bench_wall_s": time.perf_counter() - t0,
         }
+    string = string_path(args.string_reps)
     result = {
+        "string_path": string, "goals": goals(ratios, problems, string),
         "problem": args.problem, "horizon": args.horizon, "samples": args.samples, "reps": args.reps,
         "aer_reps": args.aer_reps, "warm": args.warm, "aer_threads": args.aer_threads or None,
         "median_s": top, "ratios": ratios, "problems": problems,
@@ -160,11 +176,60 @@ def main(argv: list[str] | None = None) -> int:
         for a in AGENTS:
             print(f"  {a:<14} warm {p['median_s'][a] * 1e3:9.2f} ms  first {p['first_decision_s'][a]:8.3f} s  "
                   f"belief queries {p['belief_queries'][a]:8.1f}")
-        share = p["aer_simulation_share"]
-        print(f"  ideal/classical {p['ratios']['quantum_ideal_over_classical']:.2f}  "
-              f"aer/ideal {p['ratios']['quantum_aer_over_quantum_ideal']:.2f}  "
-              f"Aer simulation share {share:.2f}" + ("  (one Aer decision timed)" if p["aer_single"] else ""))
+        aer_ratio = p["ratios"]["quantum_aer_over_quantum_ideal"]
+        print(f"  ideal/classical {p['ratios']['quantum_ideal_over_classical']:.2f}" +
+              (f"  aer/ideal {aer_ratio:.2f}  Aer simulation share {p['aer_simulation_share']:.2f}" if aer_ratio else "") +
+              ("  (one Aer decision timed)" if p["aer_single"] else ""))
+    print(f"string path: rejection_sample(backend='aer') {string['string_s'] * 1e3:.2f} ms, one reused executor "
+          f"{string['reused_s'] * 1e3:.2f} ms ({string['string_over_reused']:.2f}x)")
+    for g in result["goals"]:
+        print(f"goal {g['goal']}: {g['value']} (limit {g['limit']}) {'met' if g['met'] else 'NOT met'}")
     return 0
+
+
+def string_path(reps: int) -> dict:
+    """``rejection_sample`` by name against one reused executor (tiger, 5 accepted, same rng)."""
+    import numpy as np
+
+    from qbrl.quantum import make_executor, rejection_sample
+
+    d = qbrl.load("tiger")
+    out = {}
+    for key, backend in (("string_s", "aer"), ("reused_s", make_executor("aer"))):
+        rng = np.random.default_rng(0)
+        rejection_sample(d, [0.5, 0.5], "listen", 0, accepted=5, backend=backend, rng=rng)  # compile, warm
+        times = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            rejection_sample(d, [0.5, 0.5], "listen", 0, accepted=5, backend=backend, rng=rng)
+            times.append(time.perf_counter() - t0)
+        out[key] = statistics.median(times)
+    out["string_over_reused"] = out["string_s"] / out["reused_s"]
+    out["reps"] = reps
+    return out
+
+
+def goals(ratios: dict, problems: dict, string: dict) -> list[dict]:
+    """Issue 17's speed goals, each with the value measured in this run."""
+    out = [{"goal": "tiger Aer decision / ideal decision", "value": ratios["quantum_aer_over_quantum_ideal"],
+            "limit": 3.0}]
+    small = {n: p for n, p in problems.items() if p["states"] <= 60}
+    worst = max(small.items(), key=lambda kv: kv[1]["ratios"]["quantum_ideal_over_classical"] or 0, default=None)
+    if worst:
+        out.append({"goal": f"ideal / classical decision, worst problem up to 60 states ({worst[0]})",
+                    "value": worst[1]["ratios"]["quantum_ideal_over_classical"], "limit": 10.0})
+    for agent in ("quantum_ideal", "quantum_aer"):
+        vals = {n: p["ratios"]["first_over_warm"].get(agent) for n, p in problems.items()}
+        vals = {n: v for n, v in vals.items() if v and not problems[n]["aer_single"]}
+        if vals:
+            n = max(vals, key=vals.get)
+            out.append({"goal": f"first / warm decision, {agent}, worst problem ({n})", "value": vals[n],
+                        "limit": 20.0})
+    out.append({"goal": "rejection_sample by name / with a reused executor", "value": string["string_over_reused"],
+                "limit": 1.2})
+    for g in out:
+        g["met"] = bool(g["value"] is not None and g["value"] <= g["limit"])
+    return out
 
 
 if __name__ == "__main__":

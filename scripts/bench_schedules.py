@@ -36,7 +36,7 @@ import qbrl
 from qbrl.experiments.advantage import SUITES
 from qbrl.planning import LookaheadPlanner
 from qbrl.problems.synthetic import evidence_chain
-from qbrl.quantum import BeliefQuery, cost_limit, make_schedule, sample_many
+from qbrl.quantum import BeliefQuery, QuantumSampler, cost_limit, make_schedule, sample_many
 
 SCHEDULES = ("exponential", "warm", "optimal", "oracle", "adaptive", "fixed-point")
 M_DIRECT = 10
@@ -60,7 +60,7 @@ def point(schedule_name: str, sched, p: float, *, backend: str, queries: int, ac
     qs = [BeliefQuery(d, d.initial_belief(), 0, 1, accepted=accepted, p_estimate=None if est is None else float(est[i]))
           for i in range(queries)]
     t0 = time.perf_counter()
-    res = sample_many(qs, schedule=sched, backend=backend, rng=seed)
+    res = sample_many(qs, QuantumSampler.from_names(backend, sched), rng=seed)
     wall = time.perf_counter() - t0
     per = np.array([st.queries / st.accepted for _, st in res])
     c = cost_limit(p)
@@ -102,7 +102,7 @@ def size_suite(ks, seeds: int) -> list[dict]:
             continue
         d = qbrl.load(spec)
         for sch in ("exponential", "adaptive"):
-            pl = LookaheadPlanner(d, 2, reward="direct", observation="direct", belief="quantum", backend="ideal",
+            pl = LookaheadPlanner.from_names(d, 2, reward="direct", observation="direct", belief="quantum", backend="ideal",
                                   schedule=sch, samples=10)
             per, q_tot, a_tot, c_tot = [], 0, 0, 0.0
             t0 = time.perf_counter()
@@ -152,7 +152,7 @@ def observation_comparison(problems, beliefs: int, seeds: int) -> list[dict]:
         exact = [LookaheadPlanner(d, 2).plan(b) for b in bs]
         for obs, m in (("direct", M_DIRECT), ("direct", 4 * M_DIRECT), ("shots", None)):
             samples = {"belief": 10, "observation": m} if obs == "direct" else {"belief": 10}
-            pl = LookaheadPlanner(d, 2, reward="exact", observation=obs, belief="quantum", backend="ideal",
+            pl = LookaheadPlanner.from_names(d, 2, reward="exact", observation=obs, belief="quantum", backend="ideal",
                                   schedule="adaptive", samples=samples)
             agree, tie_agree, regret, queries = [], [], [], []
             t0 = time.perf_counter()

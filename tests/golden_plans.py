@@ -70,7 +70,7 @@ def record(problem: str, kw: dict, seed: int) -> dict:
     ddn = qbrl.load(problem)
     if isinstance(kw, str):
         kw = KEYWORDS[kw](ddn)
-    planner = LookaheadPlanner(ddn, **kw)
+    planner = LookaheadPlanner.from_names(ddn, **kw)
     r = planner.plan(ddn.initial_belief(), rng=seed)
     u = r.updates
     out = {

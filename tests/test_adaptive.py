@@ -18,7 +18,15 @@ from qbrl.exact import belief_update, observation_probabilities
 from qbrl.experiments import make_agent
 from qbrl.planning import LookaheadPlanner
 from qbrl.problems.synthetic import evidence_chain
-from qbrl.quantum import Adaptive, BeliefQuery, cost_limit, make_schedule, rejection_sample, sample_many
+from qbrl.quantum import (
+    Adaptive,
+    BeliefQuery,
+    QuantumSampler,
+    cost_limit,
+    make_schedule,
+    rejection_sample,
+    sample_many,
+)
 
 SIGNIFICANCE = 1e-3
 RICH = "random:states=4,obs=3,max_parents=2,concentration=0.1,seed=1"  # 16 states, P(o=4 | b0, a=0) = 0.021
@@ -61,7 +69,7 @@ def test_adaptive_budget_mode_spends_exactly_and_stays_exact():
     d = qbrl.load(RICH)
     b = d.initial_belief()
     qs = [BeliefQuery(d, b, 0, 4, budget=3000) for _ in range(8)]
-    res = sample_many(qs, schedule="adaptive", backend="ideal", rng=4)
+    res = sample_many(qs, QuantumSampler.from_names("ideal", "adaptive"), rng=4)
     assert all(st.queries == 3000 for _, st in res)
     s = np.concatenate([x for x, _ in res])
     assert _chi2(s, d, belief_update(d, b, 0, 4).reshape(-1)) > SIGNIFICANCE
@@ -73,7 +81,7 @@ def test_adaptive_cost_near_the_limit(p):
     the goal is <= 1.3; the mean over 200 queries plus 3 standard errors must stay below it."""
     d = evidence_chain(p)
     qs = [BeliefQuery(d, d.initial_belief(), 0, 1, accepted=10) for _ in range(200)]
-    res = sample_many(qs, schedule="adaptive", backend="ideal", rng=7)
+    res = sample_many(qs, QuantumSampler.from_names("ideal", "adaptive"), rng=7)
     per = np.array([st.queries / st.accepted for _, st in res]) / cost_limit(p)
     assert per.mean() + 3 * per.std(ddof=1) / math.sqrt(per.size) < 1.3
 
@@ -94,7 +102,7 @@ def test_adaptive_carries_its_state_across_samples():
 def test_planner_reads_observation_probabilities_from_shots(belief):
     d = qbrl.load("tiger")
     kw = {"backend": "ideal", "schedule": "adaptive"} if belief == "quantum" else {}
-    pl = LookaheadPlanner(d, 2, observation="shots", belief=belief, samples={"belief": 20}, **kw)
+    pl = LookaheadPlanner.from_names(d, 2, observation="shots", belief=belief, samples={"belief": 20}, **kw)
     r = pl.plan(d.initial_belief(), rng=0)
     assert r.stats["observation"].queries == 0
     np.testing.assert_allclose(r.root_observation.sum(axis=1), 1.0)
@@ -106,9 +114,9 @@ def test_planner_reads_observation_probabilities_from_shots(belief):
 def test_shots_observation_refuses_what_has_no_shots():
     d = qbrl.load("tiger")
     with pytest.raises(ValueError, match="shots"):
-        LookaheadPlanner(d, 2, observation="shots", belief="weighted", samples=5)
+        LookaheadPlanner.from_names(d, 2, observation="shots", belief="weighted", samples=5)
     with pytest.raises(ValueError, match="auto"):
-        LookaheadPlanner(d, 2, observation="shots", belief="quantum", backend="ideal", samples=5, budget="auto")
+        LookaheadPlanner.from_names(d, 2, observation="shots", belief="quantum", backend="ideal", samples=5, budget="auto")
     with pytest.raises(ValueError, match="shots"):
         make_agent("weighted", d, observation="shots")
     agent = make_agent("quantum", d, backend="ideal", schedule="adaptive", samples=5, observation="shots")

@@ -145,6 +145,17 @@ def test_suites_and_settings():
     assert sweep.configs[0].backend == "aer"  # Aer first: it takes longest
 
 
+def test_backend_and_schedule_names_come_from_the_registry():
+    from qbrl.quantum.registry import backend_names, schedule_names
+
+    assert adv.AER_BACKENDS == backend_names("aer") == ("aer", "aer-mps")
+    assert set(adv.SCHEDULES) <= set(schedule_names())  # the map's ratio columns: registered schedules
+    assert set(adv.RATIO_KEYS) == set(adv.SCHEDULES)
+    with pytest.raises(ValueError, match=r"aer_backend must be one of \('aer', 'aer-mps'\)"):
+        adv.AdvantageSettings(problems=("tiger",), aer_backend="ideal")
+    assert adv.AdvantageSettings(problems=("tiger",), backend="aer-mps").backend == "aer-mps"
+
+
 def test_bad_suite_problem_is_named(tmp_path, capsys):
     rc = main(["advantage", "--suite", "no-such-problem", "--out", str(tmp_path / "o")])
     assert rc == 2  # bad input, never an internal error (1)

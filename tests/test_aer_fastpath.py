@@ -1,11 +1,16 @@
-"""The guarded Aer fast path (qbrl.quantum.aer): the same counts as Aer's stock AerSimulator,
-bit for bit, for the same seed; and the fallback to the stock class when the installed
-qiskit-aer is not the one it was written for (one UserWarning) or QBRL_AER_FAST_PATH=0."""
+"""The guarded Aer fast path (qbrl.quantum.aer_fastpath, importable from qbrl.quantum.aer): the
+same counts as Aer's stock AerSimulator, bit for bit, for the same seed, on its own path and on the
+jobs it hands to Aer's; the fallback to the stock class when the installed qiskit-aer is not the
+one it was written for (one UserWarning) or QBRL_AER_FAST_PATH=0; and the oldest supported
+qiskit-aer (pyproject's lower bound, which .ci/oldest.sh installs) is one the fast path runs on."""
 
 from __future__ import annotations
 
 import dataclasses
+import re
+import tomllib
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,22 +19,25 @@ from qiskit import QuantumCircuit
 from qiskit.circuit import Parameter
 from qiskit_aer import AerSimulator
 from qiskit_aer.backends.aerbackend import AerBackend
+from qiskit_aer.noise import NoiseModel, ReadoutError, depolarizing_error
 
 import qbrl
 import qbrl.quantum.aer as aer
+import qbrl.quantum.aer_fastpath as fastpath
 from qbrl.compile import CompileCache, belief_update_template
 from qbrl.quantum import rejection_sample
-from qbrl.quantum.aer import FAST_PATH_ENV, AerExecutor, fast_path_problem, simulator_class
+from qbrl.quantum.aer import FAST_PATH_ENV, FAST_PATH_TESTED, AerExecutor, fast_path_problem, simulator_class
 from qbrl.quantum.backends import AER_BASIS
 
 INSTALLED_TESTED = fast_path_problem() is None
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture
 def stock_env(monkeypatch):
     """No fast-path variable set and the once-only warning re-armed (restored afterwards)."""
     monkeypatch.delenv(FAST_PATH_ENV, raising=False)
-    monkeypatch.setattr(aer, "_WARNED", False)
+    monkeypatch.setattr(fastpath, "_WARNED", False)
     return monkeypatch
 
 
@@ -131,6 +139,7 @@ def test_untested_version_falls_back_with_one_warning(stock_env):
     assert len(msgs) == 1, [str(w.message) for w in msgs]
     text = str(msgs[0].message)
     assert "0.99.1" in text and "stock" in text and FAST_PATH_ENV in text
+    assert msgs[0].filename == __file__  # it points at the code that built the executor
     for exe in exes:
         assert not exe.fast_path and type(exe.simulator) is AerSimulator
     s, st = rejection_sample(qbrl.load("tiger"), [0.5, 0.5], 0, 0, accepted=10, backend=exes[0], rng=1)
@@ -172,3 +181,72 @@ def test_fast_path_by_default(stock_env, value):
         warnings.simplefilter("error")
         exe = AerExecutor()
     assert exe.fast_path and type(exe.simulator) is aer._assembling_simulator_class()
+
+
+def _series(version: str) -> tuple[int, int]:
+    m = re.match(r"(\d+)\.(\d+)", version)
+    assert m is not None, version
+    return int(m[1]), int(m[2])
+
+
+def _aer_lower_bound() -> str:
+    deps = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]["dependencies"]
+    (spec,) = [d for d in deps if re.match(r"qiskit-aer\s*>=", d)]
+    return spec.split(">=", 1)[1].strip()
+
+
+def test_oldest_supported_aer_is_a_tested_series_and_oldest_sh_runs_it():
+    """pyproject's lower bound of qiskit-aer is a series the fast path is written for, and
+    .ci/oldest.sh installs exactly that version and runs this file (so the oldest Aer runs the
+    identity tests above, not only the fallback)."""
+    low = _aer_lower_bound()
+    assert _series(low) in FAST_PATH_TESTED, (low, FAST_PATH_TESTED)
+    script = (ROOT / ".ci" / "oldest.sh").read_text(encoding="utf-8")
+    assert f'AER="${{AER:-qiskit-aer=={low}}}"' in script
+    assert "tests/test_aer_fastpath.py" in script
+
+
+def test_tested_series_takes_the_fast_path():
+    """On a qiskit-aer of a tested series (the oldest supported one included) the guard finds
+    nothing, so the fast-path tests here run instead of being skipped."""
+    installed = qiskit_aer.__version__
+    if _series(installed) not in FAST_PATH_TESTED:
+        pytest.skip(f"qiskit-aer {installed} is not a tested series: the fallback tests cover it")
+    assert fast_path_problem() is None
+    assert simulator_class() is aer._assembling_simulator_class()
+
+
+def _noise_model() -> NoiseModel:
+    nm = NoiseModel()
+    nm.add_all_qubit_quantum_error(depolarizing_error(0.05, 1), ["u", "sx", "x", "rz", "ry"])
+    nm.add_all_qubit_quantum_error(depolarizing_error(0.1, 2), ["cx"])
+    nm.add_all_qubit_readout_error(ReadoutError([[0.97, 0.03], [0.05, 0.95]]))
+    return nm
+
+
+@pytest.mark.skipif(not INSTALLED_TESTED, reason=f"fast path not usable here: {fast_path_problem()}")
+def test_jobs_on_aers_own_path_are_identical_to_stock():
+    """What the fast path hands to Aer's own code (a noise model as an option or a run option, one
+    circuit twice in a job) gives the stock counts and assembles nothing; unbound parameters fail
+    as they do on the stock simulator."""
+    pairs = _template_circuits()
+    circuits, rows = [c for c, _ in pairs[:3]], [r for _, r in pairs[:3]]
+    cls, nm = aer._assembling_simulator_class(), _noise_model()
+    by_option = cls(noise_model=nm)
+    assert _run(by_option, circuits, rows, 4) == _run(AerSimulator(noise_model=nm), circuits, rows, 4)
+    by_run = cls()
+    want = AerSimulator().run(circuits[:1], shots=300, seed_simulator=8, noise_model=nm,
+                              parameter_binds=[{p: rows[0][:, j].tolist() for j, p in enumerate(circuits[0].parameters)}])
+    got = by_run.run(circuits[:1], shots=300, seed_simulator=8, noise_model=nm,
+                     parameter_binds=[{p: rows[0][:, j].tolist() for j, p in enumerate(circuits[0].parameters)}])
+    assert [r.data.counts for r in got.result().results] == [r.data.counts for r in want.result().results]
+    twice = cls()
+    assert _run(twice, circuits[:1] * 2, rows[:1] * 2, 5) == _run(AerSimulator(), circuits[:1] * 2, rows[:1] * 2, 5)
+    for sim in (by_option, by_run, twice):
+        assert len(sim._qbrl_assembled) == 0
+    errors = []
+    for sim in (cls(), AerSimulator()):
+        with pytest.raises(Exception) as info:
+            sim.run(circuits[:1], shots=10, seed_simulator=1).result()
+        errors.append((type(info.value), str(info.value)))
+    assert errors[0] == errors[1]

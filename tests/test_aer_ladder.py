@@ -15,7 +15,7 @@ import qbrl
 import qbrl.exact as ex
 import qbrl.quantum.aer as aer_mod
 from qbrl.compile import belief_update_template
-from qbrl.quantum import BeliefQuery, rejection_sample, sample_many
+from qbrl.quantum import BeliefQuery, QuantumSampler, rejection_sample, sample_many
 from qbrl.quantum.aer import AerExecutor
 
 
@@ -30,7 +30,7 @@ def _all_queries(ddn, n):
 def test_ladder_matches_exact_every_action_and_observation(name):
     ddn = qbrl.load(name)
     qs = _all_queries(ddn, 1500)
-    res = sample_many(qs, backend=AerExecutor(ladder=True), rng=5, schedule="exponential")
+    res = sample_many(qs, QuantumSampler.from_names(AerExecutor(ladder=True), "exponential"), rng=5)
     for q, (s, st) in zip(qs, res):
         assert st.backend == "aer" and st.accepted == 1500
         assert_matches(counts_of(ddn, s), ex.belief_update(ddn, q.belief, q.action, q.observation), q.label)
@@ -77,8 +77,8 @@ def test_ladder_same_seed_same_samples_and_mixed_widths(monkeypatch):
     monkeypatch.setattr(aer_mod, "LADDER_QUBITS", wr)  # robot by ladder, tiger by counts, one call
     qs = [BeliefQuery(tiger, tiger.initial_belief(), 0, 0, accepted=800),
           BeliefQuery(robot, robot.initial_belief(), 0, 1, accepted=800)]
-    r1 = sample_many(qs, backend=AerExecutor(), rng=3)
-    r2 = sample_many(qs, backend=AerExecutor(), rng=3)
+    r1 = sample_many(qs, QuantumSampler.from_names(AerExecutor()), rng=3)
+    r2 = sample_many(qs, QuantumSampler.from_names(AerExecutor()), rng=3)
     for (s1, st1), (s2, st2), q in zip(r1, r2, qs):
         np.testing.assert_array_equal(s1, s2)
         assert st1.k_histogram == st2.k_histogram
@@ -105,6 +105,6 @@ def test_ladder_on_the_matrix_product_state_method():
         assert lo <= st.accepted <= hi, f"k={k}: {st.accepted} not in [{lo}, {hi}]"
     ddn = qbrl.load("robot")
     qs = _all_queries(ddn, 800)[:3]
-    for q, (x, st) in zip(qs, sample_many(qs, backend=exe, rng=4)):
+    for q, (x, st) in zip(qs, sample_many(qs, QuantumSampler.from_names(exe), rng=4)):
         assert st.backend == "aer-mps"
         assert_matches(counts_of(ddn, x), ex.belief_update(ddn, q.belief, q.action, q.observation), q.label)

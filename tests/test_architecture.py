@@ -4,11 +4,13 @@ experiments/theory → cli/commands/plots. A module may import its own layer or 
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1] / "qbrl"
 LAYER = {
-    "errors": 0, "rng": 0, "derived": 0, "stats": 0, "variables": 0, "model": 0, "guards": 0, "io": 0,
+    "errors": 0, "rng": 0, "derived": 0, "stats": 0, "variables": 0, "model": 0, "validation": 0, "guards": 0,
+    "io": 0,
     "problems": 1,
     "exact": 2, "evaluations": 2, "sampling": 3,
     "compile": 4,
@@ -69,3 +71,78 @@ def test_no_upper_layer_caches_on_the_model():
     from qbrl.model import DynamicDecisionNetwork
 
     assert not hasattr(DynamicDecisionNetwork, "memo")
+
+
+def _metrics():
+    import importlib.util
+
+    path = ROOT.parent / "scripts" / "arch_metrics.py"
+    spec = importlib.util.spec_from_file_location("arch_metrics", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.metrics(ROOT)
+
+
+METRICS = _metrics()
+MAX_COMPLEX = 26  # functions above complexity 12 (issue 17: 53 -> at most 26)
+
+
+def test_no_import_circles_lazy_imports_included():
+    """``python scripts/arch_metrics.py`` lists them; an import inside a function counts."""
+    assert METRICS["circles"] == []
+
+
+def test_no_module_over_400_lines():
+    assert METRICS["long_modules"] == {}
+
+
+def test_no_function_over_60_lines():
+    assert METRICS["long_functions"] == []
+
+
+def test_few_complex_functions():
+    assert len(METRICS["complex_functions"]) <= MAX_COMPLEX, "\n".join(METRICS["complex_functions"])
+
+
+def test_the_metric_counts_what_it_says():
+    """The counter finds a known circle, a long and a complex function in a tree made for it."""
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as tmp:
+        pkg = Path(tmp) / "pkg"
+        pkg.mkdir()
+        (pkg / "__init__.py").write_text("")
+        (pkg / "a.py").write_text("def f():\n    from . import b\n    return b\n")
+        (pkg / "b.py").write_text("from .a import f\n")
+        branches = "".join(f"    if x == {i}:\n        return {i}\n" for i in range(13))
+        (pkg / "c.py").write_text("def g(x):\n" + branches + "    return -1\n" + "\n" * 400)
+        import importlib.util
+
+        spec = importlib.util.spec_from_file_location("arch_metrics", ROOT.parent / "scripts" / "arch_metrics.py")
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        m = mod.metrics(pkg)
+    assert m["circles"] == [["pkg.a", "pkg.b"]]
+    assert list(m["long_modules"]) == ["pkg/c.py"]
+    assert m["complex_functions"] == ["pkg/c.py:1 g (complexity 14)"]
+    assert m["long_functions"] == []  # 28 lines
+
+
+STRING_DISPATCH = re.compile(r"\b(backend|schedule)\s*(==|!=)\s*[\"']|[\"'][\w-]+[\"']\s+in\s+[\w.]*backend\b"
+                             r"|\.backend\s+(not\s+)?in\s*\(")
+NAME_EDGES = {"commands", "cli.py", "quantum/registry.py", "planning/names.py"}  # where names become objects
+
+
+def test_no_string_dispatch_below_the_edges():
+    """Backend and schedule names are compared only where they enter (the CLI, the registry,
+    the planner's names edge); below, code holds objects and reads their fields."""
+    bad = []
+    for path in ROOT.rglob("*.py"):
+        rel = path.relative_to(ROOT).as_posix()
+        if rel.split("/")[0] in NAME_EDGES or rel in NAME_EDGES:
+            continue
+        for i, line in enumerate(path.read_text().splitlines(), 1):
+            if STRING_DISPATCH.search(line.split("#")[0]):
+                bad.append(f"qbrl/{rel}:{i}: {line.strip()}")
+    assert not bad, "\n".join(bad)

@@ -261,10 +261,10 @@ def test_mistyped_flag_shows_that_subcommands_usage(capsys):
 def test_choices_are_those_of_the_library():
     from qbrl.commands import compare, run
     from qbrl.experiments import AGENT_KINDS, PROTOCOLS
-    from qbrl.planning.planner import QUANTUM_BACKENDS
+    from qbrl.quantum.registry import backend_names
 
     assert run.AGENT_KINDS == AGENT_KINDS and compare.PROTOCOLS == PROTOCOLS
-    assert set(run.BACKENDS) == set(QUANTUM_BACKENDS)
+    assert tuple(run.BACKENDS) == backend_names("cli")  # the one registry
 
 
 def test_an_internal_error_is_one_line(monkeypatch, capsys):

@@ -11,7 +11,7 @@ import pytest
 from scipy import stats as sps
 
 from qbrl.problems.synthetic import evidence_chain
-from qbrl.quantum import BeliefQuery, PEstimate, estimate_p, rejection_sample, sample_many
+from qbrl.quantum import BeliefQuery, PEstimate, QuantumSampler, estimate_p, rejection_sample, sample_many
 from qbrl.quantum.estimate import estimate_p_counts, log_likelihood, shot_counts
 from qbrl.stats import SamplingStats
 
@@ -108,7 +108,7 @@ def test_interval_covers_p_at_the_stated_level(p, mix):
     d = evidence_chain(p)
     schedule = 0 if mix == "classical" else mix
     qs = [BeliefQuery(d, d.initial_belief(), 0, 1, accepted=10) for _ in range(N_EXPERIMENTS)]
-    res = sample_many(qs, schedule=schedule, backend="ideal", rng=100 + CONFIGS.index((p, mix)))
+    res = sample_many(qs, QuantumSampler.from_names("ideal", schedule), rng=100 + CONFIGS.index((p, mix)))
     covered = 0
     for _, st in res:
         e = estimate_p(st, 0.95)

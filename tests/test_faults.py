@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from qbrl.experiments.journal import journal_path
-from qbrl.experiments.sweeps import Sweep, SweepConfig, make_executor, read_rows, run_sweep
+from qbrl.experiments.sweeps import Sweep, SweepConfig, make_pool, read_rows, run_sweep
 from qbrl.io import clean_stale_temps, output_lock, write_text
 
 TIMING = {"plan_wall_s", "simulation_s"}
@@ -176,9 +176,9 @@ def _sweep() -> Sweep:
 
 
 def test_a_worker_killed_mid_sweep_gives_the_rows_of_a_serial_run(tmp_path):
-    serial = run_sweep(_sweep(), tmp_path / "serial.csv", executor=make_executor("serial"))
+    serial = run_sweep(_sweep(), tmp_path / "serial.csv", executor=make_pool("serial"))
     assert serial.complete
-    ex = make_executor("process", workers=2)
+    ex = make_pool("process", workers=2)
     killed = []
 
     def killer():
@@ -216,7 +216,7 @@ def test_resume_of_a_complete_output_runs_nothing_and_succeeds(tmp_path):
 def test_a_kill_between_the_two_appends_of_a_sweep_run_loses_no_timing_row(tmp_path):
     """The run's timing row is appended before its rows: a kill between the two leaves a stray
     timing row, which the resume drops and writes again with the redone run."""
-    full = run_sweep(_sweep(), tmp_path / "a.csv", executor=make_executor("serial"))
+    full = run_sweep(_sweep(), tmp_path / "a.csv", executor=make_pool("serial"))
     assert full.complete
     rows_a = read_rows(tmp_path / "a.csv")
     runs_a = read_rows(full.runs_path)
@@ -227,7 +227,7 @@ def test_a_kill_between_the_two_appends_of_a_sweep_run_loses_no_timing_row(tmp_p
         w.writeheader()
         w.writerows(kept)
     (tmp_path / "b.runs.csv").write_bytes(full.runs_path.read_bytes())  # ... but its timing row did
-    res = run_sweep(_sweep(), tmp_path / "b.csv", executor=make_executor("serial"))
+    res = run_sweep(_sweep(), tmp_path / "b.csv", executor=make_pool("serial"))
     assert res.complete and res.done == 1
     runs_b = read_rows(res.runs_path)
     key = lambda r: (r["config_hash"], r["seed"], r["run"])

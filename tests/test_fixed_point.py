@@ -22,7 +22,7 @@ from test_sampling import ALPHA, assert_matches
 import qbrl
 import qbrl.exact as ex
 from qbrl.compile import belief_update_template, count
-from qbrl.quantum import executed_resources, make_schedule, rejection_sample, sample_many
+from qbrl.quantum import QuantumSampler, executed_resources, make_schedule, rejection_sample, sample_many
 from qbrl.quantum.costs import cost_limit
 from qbrl.quantum.fixed_point import (
     FixedPoint,
@@ -322,7 +322,7 @@ def test_many_queries_one_call():
     b = ddn.initial_belief()
     qs = [qbrl.quantum.BeliefQuery(ddn, b, 0, o, accepted=300) for o in range(2)]
     fp = FixedPoint(lower_bound=0.2)
-    for _s, st in sample_many(qs, schedule=fp, backend="ideal", rng=4):
+    for _s, st in sample_many(qs, QuantumSampler.from_names("ideal", fp), rng=4):
         assert st.accepted == 300
         _check_costs(st, fp.circuit)
 

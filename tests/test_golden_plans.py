@@ -15,7 +15,7 @@ import pytest
 from golden_plans import CASES, DATA, record
 
 STRUCTURE = ("sampler_jobs", "circuits", "simulation_s")  # job grouping; a timing
-LATER = ("effective", "evaluations", "cx", "k_accepted")  # k_accepted: per-k acceptances, issue 19
+LATER = ("effective", "evaluations", "cx", "k_accepted", "weighted_draws")  # k_accepted: issue 19; weighted_draws: 17
 GOLDEN = json.loads(DATA.read_text())
 
 

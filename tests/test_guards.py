@@ -207,7 +207,7 @@ def test_memory_guard_is_off_for_samplers_that_simulate_nothing():
     assert guards.check_statevector_memory(127, limit=float("inf")) == guards.statevector_bytes(127)
     from qiskit.primitives import BaseSamplerV2
 
-    from qbrl.quantum.backends import make_executor
+    from qbrl.quantum import make_executor
 
     class Device(BaseSamplerV2):  # stands for a real backend: 127 routed qubits, no statevector
         def run(self, pubs, *, shots=None):  # pragma: no cover - never called here

@@ -59,10 +59,10 @@ def test_a_malformed_number_in_a_pomdp_file_is_named():
 def test_a_bad_budget_names_budget_not_samples():
     tiger = qbrl.load("tiger")
     with pytest.raises(ValueError, match=r"budget must be a positive int .* or 'auto', got 'lots'"):
-        LookaheadPlanner(tiger, 2, belief="quantum", budget="lots")
+        LookaheadPlanner.from_names(tiger, 2, belief="quantum", budget="lots")
     with pytest.raises(ValueError, match="budget must be"):
-        LookaheadPlanner(tiger, 2, belief="quantum", budget=0)
-    assert LookaheadPlanner(tiger, 2, belief="quantum", budget=12, backend="ideal").budget == 12
+        LookaheadPlanner.from_names(tiger, 2, belief="quantum", budget=0)
+    assert LookaheadPlanner.from_names(tiger, 2, belief="quantum", budget=12, backend="ideal").budget == 12
 
 
 @pytest.mark.parametrize("threads", [0, -1, 1.5, True, "2"])

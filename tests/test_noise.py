@@ -17,6 +17,7 @@ from qbrl.quantum import (
     NoiseAware,
     NoiseCalibration,
     NoiseSpec,
+    QuantumSampler,
     calibrate,
     make_schedule,
     noisy_backend,
@@ -35,7 +36,7 @@ def test_zero_error_model_is_the_noiseless_law():
     post = ex.belief_update(d, d.initial_belief(), 0, 1)
     for k in (0, 1, 2):
         q = BeliefQuery(d, d.initial_belief(), 0, 1, budget=3000 * (2 * k + 1))
-        [(s, st)] = sample_many([q], schedule=k, backend=be, rng=10 + k)
+        [(s, st)] = sample_many([q], QuantumSampler.from_names(be, k), rng=10 + k)
         assert st.shots == 3000 and st.backend == "aer+noise(e2=0,e1=0,ro=0)"
         p_acc = math.sin((2 * k + 1) * math.asin(math.sqrt(0.1))) ** 2
         assert sst.binomtest(st.accepted, st.shots, p_acc).pvalue > ALPHA, (k, st.accepted)
@@ -153,7 +154,7 @@ def test_noisy_backend_in_the_planner():
     tiger = qbrl.load("tiger")
     from qbrl.planning import LookaheadPlanner
 
-    pl = LookaheadPlanner(tiger, horizon=1, belief="quantum", samples={"belief": 5},
+    pl = LookaheadPlanner.from_names(tiger, horizon=1, belief="quantum", samples={"belief": 5},
                           backend=noisy_backend(error_2q=1e-3), schedule="noise-aware")
     rec = pl.plan(tiger.initial_belief(), rng=0)
     assert rec.action in (0, 1, 2)
@@ -186,6 +187,6 @@ def test_cli_noise_flag(capsys):
     rc = main(["run", "tiger", "--noise", "2e-3", "--schedule", "noise-aware", "--steps", "2", "--horizon", "1",
                "--json"])
     out = json.loads(capsys.readouterr().out)
-    assert rc == 0 and out["agents"][0]["planner"]["schedule"].startswith("NoiseAware(calibration=")
+    assert rc == 0 and out["agents"][0]["planner"]["schedule"] == "noise-aware"  # the schedule's own name
     assert main(["run", "tiger", "--noise", "2e-3", "--backend", "ideal", "--steps", "1"]) == 2
     assert "cannot be combined" in capsys.readouterr().err

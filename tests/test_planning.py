@@ -10,8 +10,9 @@ import pytest
 import qbrl
 from qbrl import DynamicDecisionNetwork
 from qbrl.exact import belief_update, expected_reward, observation_probabilities
-from qbrl.planning import LookaheadPlanner, PlanTotals, tree_factors
+from qbrl.planning import LookaheadPlanner, PlanTotals
 from qbrl.planning import planner as planner_mod
+from qbrl.stats import tree_factors
 
 PROBLEMS_DIR = Path(__file__).resolve().parents[1] / "qbrl" / "problems" / "data"
 
@@ -102,7 +103,7 @@ def test_generic_path_matches_dense(monkeypatch):
     np.testing.assert_allclose(dense.q_values, generic.q_values, atol=1e-10)
     np.testing.assert_allclose(dense.q_values, reference_q(ddn, b, 3, ddn.discount), atol=1e-10)
     # the sampled estimators run on the generic path too, with the same accounting
-    rec = LookaheadPlanner(ddn, 2, reward="direct", observation="direct", belief="classical",
+    rec = LookaheadPlanner.from_names(ddn, 2, reward="direct", observation="direct", belief="classical",
                            samples=4).plan(b, rng=0)
     assert rec.stats["reward"].queries == 4 * ddn.n_actions * (1 + len(rec.updates))
     assert rec.stats["belief"].accepted == 4 * len(rec.updates)
@@ -142,7 +143,7 @@ def test_zero_probability_branch_gets_no_update():
                  "o": np.eye(2), "r": [[[1, 0], [0, 1]], [[0, 1], [1, 0]]]},
     })
     for belief in ("exact", "classical"):
-        rec = LookaheadPlanner(ddn, 2, belief=belief, samples=3).plan([1.0, 0.0], rng=0)
+        rec = LookaheadPlanner.from_names(ddn, 2, belief=belief, samples=3).plan([1.0, 0.0], rng=0)
         # 'stay' from s = l: o = r has probability 0 -> 3 branches, not 4
         assert len(rec.updates) == 3
         assert not np.any((rec.updates.action == 0) & (rec.updates.observation == 1))
@@ -151,7 +152,7 @@ def test_zero_probability_branch_gets_no_update():
 
 def test_record_accounting_classical():
     tiger = qbrl.load("tiger")
-    p = LookaheadPlanner(tiger, 3, reward="direct", observation="direct", belief="classical",
+    p = LookaheadPlanner.from_names(tiger, 3, reward="direct", observation="direct", belief="classical",
                          samples={"reward": 7, "observation": 11, "belief": 4})
     rec = p.plan(tiger.initial_belief(), rng=5)
     n_depth1 = int(np.sum(rec.updates.depth == 0))
@@ -186,7 +187,7 @@ def test_exact_tree_factors_tiger():
 
 def test_same_seed_same_decision():
     robot = qbrl.load("robot")
-    p = LookaheadPlanner(robot, 2, reward="direct", observation="direct", belief="classical", samples=5)
+    p = LookaheadPlanner.from_names(robot, 2, reward="direct", observation="direct", belief="classical", samples=5)
     a, b = p.plan(robot.initial_belief(), rng=11), p.plan(robot.initial_belief(), rng=11)
     np.testing.assert_array_equal(a.q_values, b.q_values)
     np.testing.assert_array_equal(a.updates.queries, b.updates.queries)
@@ -196,9 +197,9 @@ def test_same_seed_same_decision():
 
 def test_budget_spends_exactly_the_budget():
     tiger = qbrl.load("tiger")
-    rec = LookaheadPlanner(tiger, 2, belief="classical", budget=9).plan(tiger.initial_belief(), rng=0)
+    rec = LookaheadPlanner.from_names(tiger, 2, belief="classical", budget=9).plan(tiger.initial_belief(), rng=0)
     assert np.all(rec.updates.queries == 9)
-    auto = LookaheadPlanner(tiger, 2, belief="classical", samples=5, budget="auto").plan([0.8, 0.2], rng=0)
+    auto = LookaheadPlanner.from_names(tiger, 2, belief="classical", samples=5, budget="auto").plan([0.8, 0.2], rng=0)
     np.testing.assert_array_equal(auto.updates.queries, np.ceil(5 / auto.updates.p_estimate - 1e-9))
 
 
@@ -221,7 +222,7 @@ def test_bad_configuration(kwargs, match):
     tiger = qbrl.load("tiger")
     horizon = kwargs.pop("horizon", 2)
     with pytest.raises(ValueError, match=match):
-        LookaheadPlanner(tiger, horizon, **kwargs)
+        LookaheadPlanner.from_names(tiger, horizon, **kwargs)
 
 
 def test_bad_belief_names_the_problem():
@@ -241,7 +242,7 @@ def test_large_counts_agree_with_exact_classical():
     for name in ("tiger", "robot"):
         ddn = qbrl.load(name)
         exact = LookaheadPlanner(ddn, 2)
-        sampled = LookaheadPlanner(ddn, 2, reward="direct", observation="direct", belief="classical",
+        sampled = LookaheadPlanner.from_names(ddn, 2, reward="direct", observation="direct", belief="classical",
                                    samples=20_000)
         for b in _separated_beliefs(ddn, exact, 4):
             assert sampled.plan(b, rng=1).action == exact.plan(b).action
@@ -262,7 +263,7 @@ def test_large_counts_agree_with_exact_quantum_ideal():
     """The quantum planner on the ideal backend, l = 2000: same margin argument as above."""
     ddn = qbrl.load("tiger")
     exact = LookaheadPlanner(ddn, 2)
-    sampled = LookaheadPlanner(ddn, 2, reward="direct", observation="direct", belief="quantum",
+    sampled = LookaheadPlanner.from_names(ddn, 2, reward="direct", observation="direct", belief="quantum",
                                samples={"reward": 20_000, "observation": 20_000, "belief": 2000},
                                backend="ideal")
     for b in _separated_beliefs(ddn, exact, 4):

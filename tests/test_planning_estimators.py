@@ -8,11 +8,28 @@ from scipy import stats as st
 
 import qbrl
 from qbrl.exact import belief_update, expected_reward, observation_probabilities
-from qbrl.planning.estimators import belief_updates, observation_estimates, reward_estimates
+from qbrl.planning import make_belief_estimator
+from qbrl.planning.estimators import observation_estimates, reward_estimates
 from qbrl.planning.tables import RowSampler, dense_tables
 from tests.conftest import random_network
 
 ALPHA = 1e-3
+
+
+def belief_updates(ddn, tables, beliefs, node, action, observation, *, method, **kw):
+    """One batch of updates with the estimator of ``method`` (built once, as the planner does)."""
+    kw.setdefault("max_queries", 10**7)
+    return make_belief_estimator(method).updates(ddn, tables, beliefs, node, action, observation, **kw)
+
+
+def test_the_older_functional_form_is_deprecated():
+    from qbrl.planning.names import belief_updates as old
+
+    tiger = qbrl.load("tiger")
+    with pytest.warns(DeprecationWarning, match="make_belief_estimator"):
+        batch = old(tiger, dense_tables(tiger), np.array([[0.5, 0.5]]), np.array([0]), np.array([0]), np.array([1]),
+                    method="exact", gen=np.random.default_rng(0))
+    np.testing.assert_allclose(batch.posteriors[0], belief_update(tiger, [0.5, 0.5], 0, 1))
 
 
 def chi2_ok(counts, probs):

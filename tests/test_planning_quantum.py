@@ -18,9 +18,9 @@ def calls(monkeypatch):
     seen = []
     real = quantum.sample_many
 
-    def spy(queries, **kw):
-        out = real(queries, **kw)
-        seen.append((list(queries), kw, out))
+    def spy(queries, sampler, **kw):
+        out = real(queries, sampler, **kw)
+        seen.append((list(queries), sampler, out))
         return out
 
     monkeypatch.setattr(quantum, "sample_many", spy)
@@ -29,16 +29,16 @@ def calls(monkeypatch):
 
 def test_one_sampler_call_per_depth_with_the_planners_estimates(calls):
     tiger = qbrl.load("tiger")
-    p = LookaheadPlanner(tiger, 3, reward="direct", observation="direct", belief="quantum", samples=4,
+    p = LookaheadPlanner.from_names(tiger, 3, reward="direct", observation="direct", belief="quantum", samples=4,
                          backend="ideal", schedule="optimal")
     rec = p.plan(tiger.initial_belief(), rng=3)
     assert len(calls) == 2  # depths 0 and 1 have belief updates; depth 2 is the leaves
-    for d, (queries, kw, _) in enumerate(calls):
+    for d, (queries, sampler, _) in enumerate(calls):
         log = rec.updates.at_depth(d)
         assert len(queries) == len(log)
-        # names were resolved once, when the planner was built: typed objects reach the sampler
-        assert isinstance(kw["schedule"], Optimal) and isinstance(kw["backend"], IdealExecutor)
-        assert kw["backend"] is p.estimator.executor
+        # names were resolved once, when the planner was built: the one QuantumSampler reaches the engine
+        assert isinstance(sampler.schedule, Optimal) and isinstance(sampler.executor, IdealExecutor)
+        assert sampler is p.estimator.sampler and sampler.executor is p.estimator.executor
         np.testing.assert_allclose([q.p_estimate for q in queries], log.p_estimate)
         assert [q.action for q in queries] == log.action.tolist()
         assert [q.observation for q in queries] == log.observation.tolist()
@@ -49,7 +49,7 @@ def test_one_sampler_call_per_depth_with_the_planners_estimates(calls):
 
 def test_quantum_record_accounting(calls):
     tiger = qbrl.load("tiger")
-    p = LookaheadPlanner(tiger, 2, belief="quantum", samples=6, backend="ideal")
+    p = LookaheadPlanner.from_names(tiger, 2, belief="quantum", samples=6, backend="ideal")
     rec = p.plan([0.7, 0.3], rng=4)
     b = rec.stats["belief"]
     assert b.backend == "ideal" and b.accepted == 6 * len(rec.updates)
@@ -65,13 +65,13 @@ def test_quantum_record_accounting(calls):
 
 def test_quantum_budget_is_spent_exactly():
     tiger = qbrl.load("tiger")
-    rec = LookaheadPlanner(tiger, 2, belief="quantum", budget=13, backend="ideal").plan([0.6, 0.4], rng=5)
+    rec = LookaheadPlanner.from_names(tiger, 2, belief="quantum", budget=13, backend="ideal").plan([0.6, 0.4], rng=5)
     assert np.all(rec.updates.queries == 13)
 
 
 def test_quantum_on_aer_runs_circuits():
     tiger = qbrl.load("tiger")
-    rec = LookaheadPlanner(tiger, 2, belief="quantum", samples=2, backend="aer").plan(tiger.initial_belief(), rng=6)
+    rec = LookaheadPlanner.from_names(tiger, 2, belief="quantum", samples=2, backend="aer").plan(tiger.initial_belief(), rng=6)
     b = rec.stats["belief"]
     assert b.backend == "aer" and b.sampler_jobs >= 1 and b.accepted == 2 * len(rec.updates)
     assert rec.gates.cx > 0

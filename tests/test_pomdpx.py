@@ -167,7 +167,7 @@ def test_the_small_rocksample_is_the_generator_output_and_fits_aer(tmp_path):
 def test_exact_lookahead_equals_brute_force_expectimax(path, horizon):
     d = load_pomdpx(path)
     J, R, b = flat(d)
-    rec = LookaheadPlanner(d, horizon, belief="exact", reward="exact", observation="exact").plan(b)
+    rec = LookaheadPlanner.from_names(d, horizon, belief="exact", reward="exact", observation="exact").plan(b)
     q = expectimax(J, R, b, d.discount, horizon)
     np.testing.assert_allclose(rec.q_values, q, rtol=0, atol=1e-9)
     assert rec.value == pytest.approx(q.max(), abs=1e-9)
@@ -178,7 +178,7 @@ def test_exact_lookahead_equals_brute_force_expectimax(path, horizon):
 @pytest.mark.parametrize("backend", ["ideal", "aer"])
 def test_the_small_rocksample_plans_with_quantum_belief_updates(backend):
     d = load_pomdpx(SMALL)
-    planner = LookaheadPlanner(d, 2, belief="quantum", backend=backend, samples={"belief": 2})
+    planner = LookaheadPlanner.from_names(d, 2, belief="quantum", backend=backend, samples={"belief": 2})
     rec = planner.plan(d.initial_belief(), rng=2024)
     assert 0 <= rec.action < d.n_actions and rec.stats["belief"].queries > 0
     q = dict(zip(d.action_labels, rec.q_values))

@@ -21,8 +21,7 @@ from qbrl import BudgetExhausted, ImpossibleEvidence
 from qbrl.compile import belief_update_template, count
 from qbrl.evaluations import draw_evaluations, exact_update_evaluations, proposal_evaluations
 from qbrl.experiments import make_agent, run_agents
-from qbrl.planning import LookaheadPlanner
-from qbrl.planning.estimators import ProposalParticles
+from qbrl.planning import LookaheadPlanner, ProposalParticles
 from qbrl.planning.tables import dense_tables
 from qbrl.sampling import (
     effective_sample_size,
@@ -178,7 +177,7 @@ def test_evaluation_counts():
 
 def test_exact_filter_and_quantum_cx_are_recorded():
     tiger = qbrl.load("tiger")
-    rec = LookaheadPlanner(tiger, 2, belief="exact", reward="direct", observation="direct", samples=5).plan(
+    rec = LookaheadPlanner.from_names(tiger, 2, belief="exact", reward="direct", observation="direct", samples=5).plan(
         tiger.initial_belief(), rng=0)
     per = [exact_update_evaluations(tiger, int(a)) for a in rec.updates.action]
     assert rec.stats["belief"].evaluations == sum(per) and rec.stats["belief"].queries == 0
@@ -188,7 +187,7 @@ def test_exact_filter_and_quantum_cx_are_recorded():
     tpl = belief_update_template(tiger, 0, 0)
     direct = sum(c * count(tpl.amplified(k)).cx for k, c in st.k_histogram)  # count the circuits as built
     assert st.cx == direct > 0
-    rec = LookaheadPlanner(tiger, 2, belief="quantum", backend="ideal", reward="direct", observation="direct",
+    rec = LookaheadPlanner.from_names(tiger, 2, belief="quantum", backend="ideal", reward="direct", observation="direct",
                            samples=5).plan(tiger.initial_belief(), rng=1)
     assert rec.stats["belief"].cx == rec.gates.cx  # the per-query CX add up to the tree's executed gates
 
@@ -203,7 +202,7 @@ def test_merged_effective_samples_count_every_record():
 
 def test_planner_and_agents_with_proposal_and_filter():
     ddn = qbrl.load("tiger")
-    planner = LookaheadPlanner(ddn, 2, belief="proposal", reward="direct", observation="direct", samples=10)
+    planner = LookaheadPlanner.from_names(ddn, 2, belief="proposal", reward="direct", observation="direct", samples=10)
     rec = planner.plan(ddn.initial_belief(), rng=0)
     st = rec.stats["belief"]
     assert st.backend == "proposal" and st.ess >= 10 * len(rec.updates) - 1e-6 and st.evaluations > 0

@@ -12,7 +12,7 @@ from test_sampling import ALPHA, assert_matches
 
 import qbrl
 import qbrl.exact as ex
-from qbrl.quantum import BeliefQuery, executed_resources, rejection_sample, sample_many
+from qbrl.quantum import BeliefQuery, QuantumSampler, executed_resources, rejection_sample, sample_many
 
 
 def _all_queries(ddn, n):
@@ -29,7 +29,8 @@ def test_aer_matches_exact_every_action_and_observation(name, n, schedule):
     # (one simulation each) small; its acceptance law is exercised below on tiger and robot
     ddn = qbrl.load(name)
     qs = _all_queries(ddn, n)
-    res, info = sample_many(qs, backend="aer", rng=11, schedule=schedule, return_info=True)
+    res = sample_many(qs, QuantumSampler.from_names("aer", schedule), rng=11)
+    info = res.info
     assert info.jobs == info.rounds
     for q, (s, st) in zip(qs, res):
         assert st.backend == "aer" and st.accepted == n
@@ -81,7 +82,7 @@ def test_statevector_backend_and_user_sampler():
 def test_executed_resources_add_up():
     d = qbrl.load("tiger")
     q = BeliefQuery(d, [0.5, 0.5], 0, 0, accepted=20)
-    [(_, st)] = sample_many([q], backend="ideal", rng=1)
+    [(_, st)] = sample_many([q], QuantumSampler.from_names("ideal"), rng=1)
     from qbrl.compile import belief_update_template
 
     tpl = belief_update_template(d, 0, 0)

@@ -18,6 +18,7 @@ from qbrl.quantum import (
     BeliefQuery,
     Exponential,
     Optimal,
+    QuantumSampler,
     Warm,
     cost_limit,
     expected_cost,
@@ -112,7 +113,8 @@ def test_batching_equals_per_sample_and_counts_jobs():
     d = qbrl.load("robot")
     b = d.initial_belief()
     queries = [BeliefQuery(d, b, a, o, accepted=400) for a in range(4) for o in range(2)]
-    res, info = sample_many(queries, backend="ideal", rng=7, return_info=True)
+    res = sample_many(queries, QuantumSampler.from_names("ideal"), rng=7)
+    info = res.info
     assert info.jobs == info.rounds
     distinct_k = set().union(*(set(st.k_counts) for _, st in res))
     assert info.pubs <= info.rounds * len(queries) * len(distinct_k)

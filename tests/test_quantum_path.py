@@ -20,13 +20,19 @@ import qbrl.quantum.queries as queries
 from qbrl.compile import CompileCache, belief_update_template, count
 from qbrl.compile.resources import Profile, _is_op
 from qbrl.compile.targets import as_target, inverse_in_basis, transpile_to
-from qbrl.planning import LookaheadPlanner
-from qbrl.planning.estimators import ClassicalRejection, ExactBelief, QuantumRejection, make_belief_estimator
+from qbrl.planning import (
+    ClassicalRejection,
+    ExactBelief,
+    LookaheadPlanner,
+    QuantumRejection,
+    make_belief_estimator,
+)
 from qbrl.planning.tables import dense_tables
 from qbrl.quantum import (
     AerExecutor,
     BeliefQuery,
     IdealExecutor,
+    QuantumSampler,
     SampleBatch,
     SamplerExecutor,
     StatevectorExecutor,
@@ -161,7 +167,7 @@ def test_parameter_table_is_the_per_belief_values():
 def test_the_model_keeps_no_upper_layer_caches():
     ddn = qbrl.load("tiger")
     before = set(vars(ddn))
-    LookaheadPlanner(ddn, 2, belief="quantum", samples=3, backend="aer", reward="direct",
+    LookaheadPlanner.from_names(ddn, 2, belief="quantum", samples=3, backend="aer", reward="direct",
                      observation="direct").plan(ddn.initial_belief(), rng=0)
     assert set(vars(ddn)) == before and not hasattr(ddn, "memo")
     assert {k if isinstance(k, str) else k[0] for k in ddn._own} <= {"state_shape", "action_labels",
@@ -176,7 +182,7 @@ def test_belief_query_runs_no_inference(monkeypatch):
     monkeypatch.setattr(queries, "evidence_probability", boom)
     d = qbrl.load("robot")
     qs = [BeliefQuery(d, d.initial_belief(), a, o, accepted=3) for a in range(2) for o in range(2)]
-    out = sample_many(qs, backend="ideal", rng=0)
+    out = sample_many(qs, QuantumSampler.from_names("ideal"), rng=0)
     assert all(r.stats.accepted == 3 for r in out)
 
 
@@ -193,7 +199,7 @@ def test_ideal_laws_are_computed_once_per_call_vectorised(monkeypatch):
     monkeypatch.setattr(be, "batch_updates", spy)
     d = qbrl.load("tiger")
     qs = [BeliefQuery(d, [0.5, 0.5], 0, o, accepted=50) for o in range(2)] * 3  # repeated queries
-    sample_many(qs, backend="ideal", rng=1)
+    sample_many(qs, QuantumSampler.from_names("ideal"), rng=1)
     assert calls == [2]  # one vectorised call for the two distinct (belief, action, observation)
 
 
@@ -211,16 +217,17 @@ def test_batch_updates_equal_exact():
 
 def test_sample_many_returns_one_result_type():
     d = qbrl.load("tiger")
-    batch = sample_many([BeliefQuery(d, [0.5, 0.5], 0, 0, accepted=4)], backend="ideal", rng=2)
+    batch = sample_many([BeliefQuery(d, [0.5, 0.5], 0, 0, accepted=4)], QuantumSampler.from_names("ideal"), rng=2)
     assert isinstance(batch, SampleBatch) and len(batch) == 1 and batch.info.rounds >= 1
     [(s, st)] = batch
     assert batch[0].samples is s and batch.stats == st
-    b2, info = sample_many([BeliefQuery(d, [0.5, 0.5], 0, 0, accepted=4)], backend="ideal", rng=2, return_info=True)
+    b2 = sample_many([BeliefQuery(d, [0.5, 0.5], 0, 0, accepted=4)], QuantumSampler.from_names("ideal"), rng=2)
+    info = b2.info
     assert info == b2.info and np.array_equal(b2[0].samples, s)
 
 
 # ---------------------------------------------------------------------------------- executors
-def test_make_executor_resolves_names_once():
+def test_make_executor_builds_every_kind():
     ideal = make_executor("ideal")
     assert isinstance(ideal, IdealExecutor) and make_executor(ideal) is ideal
     assert isinstance(make_executor("aer"), AerExecutor)
@@ -249,7 +256,7 @@ def test_beliefs_as_parameter_sets_of_one_circuit_match_exact(backend):
         return merged
 
     ex_._merge = spy
-    out = sample_many(qs, backend=ex_, schedule=1, rng=7)
+    out = sample_many(qs, QuantumSampler.from_names(ex_, 1), rng=7)
     assert circuits and all(c == [2] for c in circuits)  # every round: ONE circuit carrying both beliefs
     for q, (s, st) in zip(qs, out):
         assert st.accepted == 800
@@ -261,8 +268,8 @@ def test_aer_lookahead_keeps_the_law_with_fewer_rounds():
 
     d = chain(0.05)
     q = BeliefQuery(d, [0.5, 0.5], 0, 1, accepted=600)
-    out = sample_many([q], backend="aer", rng=3)
-    ideal = sample_many([q], backend="ideal", rng=3)
+    out = sample_many([q], QuantumSampler.from_names("aer"), rng=3)
+    ideal = sample_many([q], QuantumSampler.from_names("ideal"), rng=3)
     assert out.info.rounds < ideal.info.rounds  # look-ahead: several attempts per sample a round
     assert out[0].stats.accepted == 600
     assert_matches(counts_of(d, out[0].samples), ex.belief_update(d, [0.5, 0.5], 0, 1), "aer look-ahead")
@@ -276,8 +283,8 @@ def test_lookahead_cost_law_matches_sequential_exponential_search():
 
     d = chain(0.03)
     q = BeliefQuery(d, [0.5, 0.5], 0, 1, accepted=3000)
-    a = sample_many([q], backend="aer", rng=11)[0].stats
-    b = sample_many([q], backend="ideal", rng=12)[0].stats
+    a = sample_many([q], QuantumSampler.from_names("aer"), rng=11)[0].stats
+    b = sample_many([q], QuantumSampler.from_names("ideal"), rng=12)[0].stats
     qa, qb = a.queries / a.accepted, b.queries / b.accepted
     # difference of two means of 3,000 costs whose coefficient of variation is below 1.5: 4 s.e.
     assert abs(qa - qb) < 4 * np.sqrt(2) * 1.5 * qb / np.sqrt(3000), (qa, qb)
@@ -318,7 +325,7 @@ def test_belief_estimators_on_their_own():
     assert np.all(q.accepted == 50) and q.stats.backend == "ideal" and q.gates.cx > 0
     assert make_belief_estimator("classical") == ClassicalRejection()
     est = QuantumRejection(make_executor("ideal"), make_schedule("warm"))
-    p = LookaheadPlanner(d, 2, belief=est, samples=4)
+    p = LookaheadPlanner.from_names(d, 2, belief=est, samples=4)
     assert p.belief == "quantum" and p.estimator is est
     assert p.plan(d.initial_belief(), rng=1).stats["belief"].accepted > 0
     with pytest.raises(ValueError, match="unknown belief estimator"):
@@ -336,7 +343,7 @@ def _cassandra(path, n_states=60, n_actions=3, n_obs=12, seed=0):
 def test_planner_on_a_60_state_network_with_the_ideal_backend(tmp_path):
     ddn = qbrl.load(_cassandra(tmp_path / "sixty.pomdp"))
     assert ddn.n_states == 60
-    p = LookaheadPlanner(ddn, 2, belief="quantum", backend="ideal", reward="direct", observation="direct",
+    p = LookaheadPlanner.from_names(ddn, 2, belief="quantum", backend="ideal", reward="direct", observation="direct",
                          samples=5)
     rec = p.plan(ddn.initial_belief(), rng=0)
     b = rec.stats["belief"]

@@ -184,8 +184,8 @@ def test_configurations_are_keys_with_the_sweeps_labels():
 
 
 def test_reproduction_modules_import_one_way():
-    """reproduce_data is the shared typed data (standard library only); the table and figure modules
-    import it, never the command module (no import circle)."""
+    """reproduce_data is the shared typed data (standard library and the import-light names
+    registry only); the table and figure modules import it, never the command module (no circle)."""
     import ast
 
     pkg = ROOT / "qbrl" / "commands"
@@ -194,4 +194,4 @@ def test_reproduction_modules_import_one_way():
         mods = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.level}
         assert "reproduce" not in mods, name
         if name == "reproduce_data":
-            assert not mods and not any(isinstance(n, ast.Import) for n in ast.walk(tree))
+            assert mods <= {"quantum.registry"} and not any(isinstance(n, ast.Import) for n in ast.walk(tree))

@@ -13,7 +13,7 @@ from qbrl.experiments.sweeps import (
     SweepConfig,
     SweepProgress,
     count_finished_runs,
-    make_executor,
+    make_pool,
     read_rows,
     run_sweep,
     sweep_rows,
@@ -51,7 +51,7 @@ def test_config_validation_and_hash():
     with pytest.raises(ValueError, match="runs must be a positive int"):
         Sweep((b,), runs=0)
     with pytest.raises(ValueError, match="scheduler must be"):
-        make_executor("nowhere")
+        make_pool("nowhere")
 
 
 def test_rows_have_config_columns_and_common_random_numbers(tmp_path):
@@ -75,7 +75,7 @@ def test_executors_give_identical_csvs(tmp_path):
     sw = tiny_sweep()
     paths = {}
     paths["serial"] = run_sweep(sw, tmp_path / "serial.csv", executor=SerialExecutor()).path
-    with make_executor("process", workers=2) as ex:
+    with make_pool("process", workers=2) as ex:
         paths["process"] = run_sweep(sw, tmp_path / "process.csv", executor=ex).path
     with distributed.LocalCluster(n_workers=2, processes=False, dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
@@ -170,7 +170,7 @@ def test_unreachable_dask_scheduler_fails_in_one_line_within_the_timeout():
         port = sock.getsockname()[1]
     t0 = time.perf_counter()
     with pytest.raises(ValueError, match=rf"cannot reach the Dask scheduler tcp://127.0.0.1:{port} within 2 s"):
-        make_executor(f"tcp://127.0.0.1:{port}", timeout=2)
+        make_pool(f"tcp://127.0.0.1:{port}", timeout=2)
     assert time.perf_counter() - t0 < 10
 
 
@@ -179,3 +179,42 @@ def test_count_finished_runs_of_a_non_sweep_file(tmp_path):
     bad.write_bytes(b"\xff\xfe garbage")
     assert count_finished_runs(bad) == 0
     assert count_finished_runs(tmp_path / "missing.csv") == 0
+
+
+def test_make_executor_is_a_deprecated_alias_of_make_pool():
+    import qbrl.experiments as E
+    from qbrl.experiments import sweeps
+
+    assert E.make_pool is make_pool and sweeps.make_executor is E.make_executor
+    with pytest.warns(DeprecationWarning, match="make_pool"):
+        ex = E.make_executor("serial")
+    assert isinstance(ex, SerialExecutor)
+    with pytest.warns(DeprecationWarning, match="make_pool"), pytest.raises(ValueError, match="scheduler must be"):
+        E.make_executor("nowhere")
+
+
+def test_a_run_resolves_its_configs_names_once(monkeypatch):
+    """A configuration's names (agent, protocol, backend, schedule) become objects once per run,
+    not per step: the worker builds one agent, whose planner holds the quantum executor and
+    schedule for the whole episode."""
+    from qbrl.experiments import sweeps
+
+    built, planners = [], []
+    real_agents, real_planner_for = sweeps.protocol_agents, sweeps.Agent.planner_for
+
+    def agents(*args, **kwargs):
+        built.extend(real_agents(*args, **kwargs))
+        return built[-1:]
+
+    def planner_for(self, belief):
+        planner, ratio = real_planner_for(self, belief)
+        planners.append(planner)
+        return planner, ratio
+
+    monkeypatch.setattr(sweeps, "protocol_agents", agents)
+    monkeypatch.setattr(sweeps.Agent, "planner_for", planner_for)
+    rows, _ = sweeps.run_task(SweepConfig("tiger", "quantum", backend="ideal", schedule="warm", steps=4), 0, 0)
+    assert len(rows) == 4 and len(built) == 1
+    estimator = built[0].planner.estimator
+    assert not isinstance(estimator.executor, str) and not isinstance(estimator.schedule, str)
+    assert len(planners) == 4 and all(p is built[0].planner for p in planners)  # one planner for every step

@@ -16,8 +16,7 @@ import qbrl
 import qbrl.exact as ex
 from qbrl import BudgetExhausted, ImpossibleEvidence
 from qbrl.experiments import make_agent, run_agents
-from qbrl.planning import LookaheadPlanner
-from qbrl.planning.estimators import WeightedParticles
+from qbrl.planning import LookaheadPlanner, WeightedParticles
 from qbrl.planning.tables import dense_tables
 from qbrl.sampling import effective_sample_size, weighted_belief, weighted_sample
 
@@ -165,7 +164,7 @@ def test_dense_weighted_posterior_is_unbiased_over_repeats():
 
 def test_planner_and_agent_with_weighting():
     ddn = qbrl.load("tiger")
-    planner = LookaheadPlanner(ddn, 2, belief="weighted", reward="direct", observation="direct", samples=10)
+    planner = LookaheadPlanner.from_names(ddn, 2, belief="weighted", reward="direct", observation="direct", samples=10)
     rec = planner.plan(ddn.initial_belief(), rng=0)
     st = rec.stats["belief"]
     assert st.backend == "weighted" and st.ess >= 10 * len(rec.updates) - 1e-6

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ..quantum import BeliefQuery, make_executor, make_schedule, sample_many
+from ..quantum import BeliefQuery, QuantumSampler, sample_many
 from ..quantum.backends import CircuitExecutor
 from ..quantum.engine import DEFAULT_MAX_QUERIES
 from ..quantum.queries import executed_resources
@@ -142,14 +142,14 @@ def query(net: Any, targets: Any, evidence: Mapping[str, Any] | None = None, *, 
     net = read(net)
     targets, fixed = check_query(net, targets, evidence)
     n = _check_samples(samples)
-    sched = make_schedule(schedule)
-    executor = make_executor(backend)
+    sampler = QuantumSampler.from_names(backend, schedule, shared=True)  # a name: one executor per process
+    sched, executor = sampler.schedule, sampler.executor
     cap = DEFAULT_MAX_QUERIES if max_queries is None else max_queries
     gen = as_generator(rng)
     exact, p_e = posterior_table(net, targets, fixed)
     sl = one_slice(net, targets, fixed)
     q = BeliefQuery(sl.ddn, sl.belief(), sl.action_index(fixed), sl.observation_index(fixed), accepted=n)
-    batch = sample_many([q], schedule=sched, backend=executor, rng=gen, max_queries=cap)
+    batch = sample_many([q], sampler, rng=gen, max_queries=cap)
     draws, stats = batch[0]
     stats, width = _circuit_facts(executor, q, stats, sched)
     keys = posterior_keys(net, targets)
@@ -162,6 +162,6 @@ def query(net: Any, targets: Any, evidence: Mapping[str, Any] | None = None, *, 
         p_accept=min(1.0, p_e / _root_probability(net, sl.actions, fixed)),
         queries=stats.queries, shots=stats.shots, accepted=stats.accepted, iterations=stats.grover_iterations,
         calls=batch.info.jobs, qubits=sl.qubits, stats=stats, wall_s=time.perf_counter() - t0,
-        backend=stats.backend or getattr(executor, "label", ""), circuit_qubits=width, pubs=batch.info.pubs,
+        backend=stats.backend or sampler.backend, circuit_qubits=width, pubs=batch.info.pubs,
         compiled=sl.compiled,
     )

@@ -29,11 +29,38 @@ import networkx as nx
 import numpy as np
 
 from ..errors import ModelError
-from ..variables import MAX_VALUES, as_float_array, check_distribution
+from ..validation import MAX_CPT_ENTRIES, check_network_name, cpt_array, topological_order
+from ..variables import MAX_VALUES, check_distribution
 
 __all__ = ["StaticNetwork", "MAX_CPT_ENTRIES"]
 
-MAX_CPT_ENTRIES = 1 << 26  # entries of one CPT (512 MiB of floats), as in qbrl.model
+
+def _names(network: str, variables: Any) -> tuple[str, ...]:
+    """The variable names: a non-empty list of distinct non-empty strings."""
+    if isinstance(variables, str) or not isinstance(variables, Iterable):
+        raise ModelError(f"variables must be a list of names, got {variables!r}")
+    names = tuple(variables)
+    for n in names:
+        if not isinstance(n, str) or not n:
+            raise ModelError(f"variable name must be a non-empty string, got {n!r}")
+    if len(set(names)) != len(names):
+        raise ModelError(f"variable {next(n for n in names if names.count(n) > 1)!r} is listed twice")
+    if not names:
+        raise ModelError(f"network {network!r} has no variables")
+    return names
+
+
+def _values(names: tuple[str, ...], values: Any) -> dict[str, tuple[str, ...]]:
+    """``{name: labels}`` for exactly the variables ``names``."""
+    if not isinstance(values, Mapping):
+        raise ModelError(f"values must be a mapping {{variable: [labels]}}, got {type(values).__name__}")
+    for n in values:
+        if n not in names:
+            raise ModelError(f"values given for unknown variable {n!r}")
+    missing = [n for n in names if n not in values]
+    if missing:
+        raise ModelError(f"variable {missing[0]!r} has no values")
+    return {n: _labels(n, values[n]) for n in names}
 
 
 def _labels(name: str, values: Any) -> tuple[str, ...]:
@@ -76,15 +103,7 @@ def _topological(names: Sequence[str], parents: Mapping[str, tuple[str, ...]]) -
     g = nx.DiGraph()
     g.add_nodes_from(names)
     g.add_edges_from((p, c) for c, ps in parents.items() for p in ps)
-    try:
-        cycle = nx.find_cycle(g)
-    except nx.NetworkXNoCycle:
-        cycle = None
-    if cycle:
-        path = " -> ".join([e[0] for e in cycle] + [cycle[0][0]])
-        raise ModelError(f"variable {cycle[0][0]!r} lies on a cycle: {path}")
-    order = {n: i for i, n in enumerate(names)}
-    return tuple(nx.lexicographical_topological_sort(g, key=order.__getitem__))
+    return topological_order(g, names)
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,27 +130,9 @@ class StaticNetwork:
     cpts: Mapping[str, np.ndarray]
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name:
-            raise ModelError(f"network name must be a non-empty string, got {self.name!r}")
-        if isinstance(self.variables, str) or not isinstance(self.variables, Iterable):
-            raise ModelError(f"variables must be a list of names, got {self.variables!r}")
-        names = tuple(self.variables)
-        for n in names:
-            if not isinstance(n, str) or not n:
-                raise ModelError(f"variable name must be a non-empty string, got {n!r}")
-        if len(set(names)) != len(names):
-            raise ModelError(f"variable {next(n for n in names if names.count(n) > 1)!r} is listed twice")
-        if not names:
-            raise ModelError(f"network {self.name!r} has no variables")
-        if not isinstance(self.values, Mapping):
-            raise ModelError(f"values must be a mapping {{variable: [labels]}}, got {type(self.values).__name__}")
-        for n in self.values:
-            if n not in names:
-                raise ModelError(f"values given for unknown variable {n!r}")
-        missing = [n for n in names if n not in self.values]
-        if missing:
-            raise ModelError(f"variable {missing[0]!r} has no values")
-        values = {n: _labels(n, self.values[n]) for n in names}
+        check_network_name(self.name)
+        names = _names(self.name, self.variables)
+        values = _values(names, self.values)
         parents = _parents(names, self.parents)
         order = _topological(names, parents)
         cpts = self._check_cpts(order, values, parents)
@@ -153,11 +154,7 @@ class StaticNetwork:
             shape = tuple(len(values[p]) for p in parents[n]) + (len(values[n]),)
             if math.prod(shape) > MAX_CPT_ENTRIES:
                 raise ModelError(f"CPT of {n!r} would have shape {shape}: more than {MAX_CPT_ENTRIES} entries")
-            arr = as_float_array(self.cpts[n], f"CPT of {n!r}")
-            if arr.shape != shape:
-                raise ModelError(f"CPT of {n!r} has shape {arr.shape}; expected {shape} "
-                                 f"(parents {list(parents[n])}, then {n!r})")
-            arr = check_distribution(arr, f"CPT of {n!r}")
+            arr = check_distribution(cpt_array(n, self.cpts[n], shape, parents[n]), f"CPT of {n!r}")
             arr.flags.writeable = False
             out[n] = arr
         return out

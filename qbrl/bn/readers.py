@@ -56,6 +56,32 @@ def _is_pyagrum(obj: Any) -> bool:
     return type(obj).__module__.split(".")[0].lower() == "pyagrum" and hasattr(obj, "cpt")
 
 
+def _state_names(cpd: Any, variable: Any) -> list | None:
+    """The value labels of ``variable`` as the pgmpy CPD ``cpd`` names them, if it does."""
+    return cpd.state_names.get(variable) if cpd.state_names else None
+
+
+def _from_cpd(cpd: Any, n: Any) -> tuple[list[str], list[str], np.ndarray]:
+    """``(labels, parents, table)`` of variable ``n`` from its pgmpy CPD, the table in qbrl's axis
+    order ``(*parent_cards, card)``."""
+    states = _state_names(cpd, n)
+    labels = states if states is not None else list(range(int(cpd.variable_card)))
+    table = np.asarray(cpd.values, dtype=float).reshape((int(cpd.variable_card), *map(int, cpd.cardinality[1:])))
+    return [str(s) for s in labels], [str(v) for v in cpd.variables[1:]], np.moveaxis(table, 0, -1)
+
+
+def _check_parent_labels(model: Any, n: Any, cpd: Any) -> None:
+    """A parent's labels as the CPD of ``n`` knows them must match the parent's own CPD's."""
+    for p in cpd.variables[1:]:
+        theirs = _state_names(cpd, p)
+        if theirs is None or p not in model.nodes() or model.get_cpds(p) is None:
+            continue
+        own = model.get_cpds(p).state_names.get(p)
+        if own is not None and [str(s) for s in theirs] != [str(s) for s in own]:
+            raise ModelError(f"CPD of {str(n)!r} orders the values of parent {str(p)!r} as {list(theirs)}, "
+                             f"but {str(p)!r}'s own CPD has {list(own)}")
+
+
 def from_pgmpy(model: Any, *, name: str | None = None) -> StaticNetwork:
     """A :class:`StaticNetwork` from a pgmpy ``DiscreteBayesianNetwork`` (labels and axes kept)."""
     if not _is_pgmpy(model):
@@ -66,20 +92,8 @@ def from_pgmpy(model: Any, *, name: str | None = None) -> StaticNetwork:
         cpd = model.get_cpds(n)
         if cpd is None:
             raise ModelError(f"variable {str(n)!r} has no CPD in the pgmpy model")
-        evidence = [str(v) for v in cpd.variables[1:]]
-        states = cpd.state_names.get(n) if cpd.state_names else None
-        labels = states if states is not None else list(range(int(cpd.variable_card)))
-        values[str(n)] = [str(s) for s in labels]
-        parents[str(n)] = evidence
-        table = np.asarray(cpd.values, dtype=float).reshape((int(cpd.variable_card), *map(int, cpd.cardinality[1:])))
-        cpts[str(n)] = np.moveaxis(table, 0, -1)
-        for p in cpd.variables[1:]:  # a parent's labels as this CPD knows them must match its own CPD's
-            theirs = cpd.state_names.get(p) if cpd.state_names else None
-            if theirs is not None and p in model.nodes() and model.get_cpds(p) is not None:
-                own = model.get_cpds(p).state_names.get(p)
-                if own is not None and [str(s) for s in theirs] != [str(s) for s in own]:
-                    raise ModelError(f"CPD of {str(n)!r} orders the values of parent {str(p)!r} as {list(theirs)}, "
-                                     f"but {str(p)!r}'s own CPD has {list(own)}")
+        values[str(n)], parents[str(n)], cpts[str(n)] = _from_cpd(cpd, n)
+        _check_parent_labels(model, n, cpd)
     label = name or (getattr(model, "name", None) or "bn")
     return StaticNetwork(str(label), names, values, parents, cpts)
 

@@ -132,24 +132,44 @@ def _check_size(net: StaticNetwork, latent: tuple[str, ...], targets, evidence) 
             what="one-slice joint states", value=joint, limit=MAX_JOINT_STATES)
 
 
-def _build(net: StaticNetwork, targets: tuple[str, ...], evidence: tuple[str, ...]) -> OneSlice:
-    keep = net.ancestral([*targets, *evidence])
+def _roles(net: StaticNetwork, keep: tuple[str, ...], evidence: tuple[str, ...]):
+    """``(actions, observations, latent)`` among the kept variables: root evidence, other evidence,
+    the rest (see the module docstring)."""
     actions = tuple(n for n in keep if n in evidence and not net.parents[n])
     observations = tuple(n for n in keep if n in evidence and net.parents[n])
     latent = tuple(n for n in keep if n not in evidence)
-    _check_size(net, latent, targets, evidence)
-    suffix = _twin_suffix(net)
+    return actions, observations, latent
+
+
+def _ddn_variables(net: StaticNetwork, suffix: str, latent: tuple[str, ...], actions: tuple[str, ...],
+                   observations: tuple[str, ...]) -> list[Variable]:
+    """The DDN's variables: the latent ones' twins (``name + suffix``) and t+1 copies, the actions
+    and the observations."""
     variables = [_variable(n + suffix, net.values[n], "state") for n in latent]
     variables += [_variable(n, net.values[n], "state", prev=n + suffix) for n in latent]
     variables += [_variable(n, net.values[n], "action") for n in actions]
     variables += [_variable(n, net.values[n], "observation") for n in observations]
+    return variables
+
+
+def _constant_observation(net: StaticNetwork, latent: tuple[str, ...]) -> tuple[Variable, tuple[str], np.ndarray]:
+    """``(variable, parents, CPT)`` of the constant observation that stands in for S_e: a child of
+    the latent variable with the fewest values (the first such), always its first value."""
+    anchor = min(latent, key=lambda n: (net.card(n), latent.index(n)))
+    variable = Variable(CONSTANT_OBSERVATION, ("e", "not-e"), "observation")
+    return variable, (anchor,), np.tile([1.0, 0.0], (net.card(anchor), 1))
+
+
+def _build(net: StaticNetwork, targets: tuple[str, ...], evidence: tuple[str, ...]) -> OneSlice:
+    keep = net.ancestral([*targets, *evidence])
+    actions, observations, latent = _roles(net, keep, evidence)
+    _check_size(net, latent, targets, evidence)
+    variables = _ddn_variables(net, _twin_suffix(net), latent, actions, observations)
     parents = {n: net.parents[n] for n in latent + observations}
     cpts = {n: net.cpts[n] for n in latent + observations}
     if not observations:  # a constant observation stands in for S_e (see the module docstring)
-        anchor = min(latent, key=lambda n: (net.card(n), latent.index(n)))
-        variables.append(Variable(CONSTANT_OBSERVATION, ("e", "not-e"), "observation"))
-        parents[CONSTANT_OBSERVATION] = (anchor,)
-        cpts[CONSTANT_OBSERVATION] = np.tile([1.0, 0.0], (net.card(anchor), 1))
+        constant, parents[CONSTANT_OBSERVATION], cpts[CONSTANT_OBSERVATION] = _constant_observation(net, latent)
+        variables.append(constant)
         observations = (CONSTANT_OBSERVATION,)
     label = f"{net.name}[{','.join(targets)}|{','.join(evidence)}]"
     ddn = DynamicDecisionNetwork(variables, parents, cpts, name=label, discount=1.0)

@@ -22,26 +22,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import time
 from pathlib import Path
 from typing import Any
+
+from ..quantum.registry import backend_names
+from .argtypes import at_least, positive_int
 
 HELP = ("map where the quantum belief update pays: every estimator's cost and the verdict against the best "
         "classical one, per problem")
 
 __all__ = ["HELP", "add_arguments", "run", "main", "settings", "on_interrupt"]
 
-
-def positive_int(text: str) -> int:
-    """argparse type: a positive int."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive int, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive int, got {text!r}")
-    return v
+_AER_METHODS = backend_names("aer")  # the backends on Qiskit Aer (qbrl.experiments.advantage accepts)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -52,13 +45,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "all, quick) and/or "
                         "problems (names, .pomdp paths, search:/random: specs); default all (quick: quick). "
                         "Separate with ';' when a spec contains commas")
-    p.add_argument("--backend", default="ideal", choices=("ideal", "aer", "aer-mps"),
+    p.add_argument("--backend", default="ideal", choices=("ideal", *_AER_METHODS),
                    help="backend of the quantum agents of the main rows (default ideal: exact sampling of the "
                         "same acceptance law, no circuit simulated)")
     p.add_argument("--aer-problems", default=None,
                    help="problems (';'-separated) whose quantum agents are re-run on Aer; default: the full map's "
                         "two 18-qubit search problems (quick: one small one); 'none' for no Aer rows")
-    p.add_argument("--aer-backend", default=None, choices=("aer", "aer-mps"),
+    p.add_argument("--aer-backend", default=None, choices=_AER_METHODS,
                    help="Aer method of the Aer rows: aer (statevector) or aer-mps (matrix product state, exact; "
                         "default in the full map, faster on these factored circuits)")
     p.add_argument("--runs", type=positive_int, default=None, help="runs per configuration (default 8; quick 2)")
@@ -93,26 +86,29 @@ def settings(args: argparse.Namespace):
     from ..experiments import advantage as adv
 
     base = adv.QUICK if args.quick else adv.FULL
-    kw: dict[str, Any] = {"seed": args.seed, "backend": args.backend}
-    if args.suite is not None:
-        kw["problems"] = adv.suite_problems(_split(args.suite), quick=args.quick)
-    for name in ("runs", "steps", "aer_runs", "aer_steps", "samples"):
-        v = getattr(args, name)
-        if v is not None:
-            kw[name] = v
-    if args.aer_problems is not None:
-        kw["aer_problems"] = () if args.aer_problems.strip().lower() == "none" else tuple(_split(args.aer_problems))
-    if args.aer_backend is not None:
-        kw["aer_backend"] = args.aer_backend
-    if args.backend != "ideal":  # every quantum agent already on Aer: no separate Aer rows
-        kw["aer_problems"] = ()
-    s = base.with_(**kw)
+    s = base.with_(**_overrides(args, adv))
     if s.aer_problems:
         s = s.with_(aer_runs=min(s.aer_runs, s.runs), aer_steps=min(s.aer_steps, s.steps))
         missing = [p for p in s.aer_problems if p not in s.problems]
         if missing:
             s = s.with_(problems=s.problems + tuple(missing))
     return s
+
+
+def _overrides(args: argparse.Namespace, adv) -> dict[str, Any]:
+    """The settings the flags replace in the preset."""
+    kw: dict[str, Any] = {"seed": args.seed, "backend": args.backend}
+    if args.suite is not None:
+        kw["problems"] = adv.suite_problems(_split(args.suite), quick=args.quick)
+    kw.update({name: getattr(args, name) for name in ("runs", "steps", "aer_runs", "aer_steps", "samples")
+               if getattr(args, name) is not None})
+    if args.aer_problems is not None:
+        kw["aer_problems"] = () if args.aer_problems.strip().lower() == "none" else tuple(_split(args.aer_problems))
+    if args.aer_backend is not None:
+        kw["aer_backend"] = args.aer_backend
+    if args.backend != "ideal":  # every quantum agent already on Aer: no separate Aer rows
+        kw["aer_problems"] = ()
+    return kw
 
 
 def on_interrupt(args: argparse.Namespace) -> str:
@@ -136,19 +132,11 @@ def _qubits(ddn) -> int | None:
 def run(args: argparse.Namespace) -> int:
     from ..experiments import advantage as adv
     from ..experiments.sweeps import read_rows, sweep_rows
-    from ..io import check_output_dir, write_text
-    from .sweeping import check_resume, execute_sweep
+    from ..io import json_default, write_text
+    from .sweeping import execute_sweep
 
     s = settings(args)
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
-    if not args.no_figures:  # before any work, not after the whole map
-        from .reproduce_figures import require_plotting
-
-        require_plotting()
-    out = check_output_dir(args.out, flag="--out")
-    csv_path = out / "advantage.csv"
-    check_resume(csv_path, resume=args.resume, force=args.force)
+    out, csv_path = _check_before_work(args)
     infos = {p: adv.problem_info(p, qubits=_qubits) for p in s.problems}  # loads every problem first
     t0 = time.perf_counter()
     sweep = adv.advantage_sweep(s, {p: i["states"] for p, i in infos.items()})
@@ -162,23 +150,8 @@ def run(args: argparse.Namespace) -> int:
     law = adv.fit_law([r for r in rows if not adv.held_out(r["problem"])])  # the held-out rows are predicted
     for r in rows:
         r["predicted_ratio"] = adv.predicted_ratio(law, r["c_l_over_q_l"])
-    reward_tests = adv.correct_rewards(rows)
-    stats = adv.statistics(rows, seed=s.seed)
-    verdict = adv.verdict_summary(rows)
-    walls = _walls(res.runs_path, sweep)
-    doc = {
-        "rows": rows, "law": law, "verdict": verdict, "statistics": stats, "reward_tests": reward_tests,
-        "settings": {"problems": list(s.problems), "runs": s.runs, "steps": s.steps, "samples": s.samples,
-                     "horizon": s.horizon, "seed": s.seed, "backend": s.backend,
-                     "aer_problems": list(s.aer_problems), "aer_runs": s.aer_runs, "aer_steps": s.aer_steps,
-                     "aer_backend": s.aer_backend},
-        "sweep": {"configurations": len(sweep.configs), "runs_total": res.total, "runs_done_now": res.done,
-                  "runs_skipped": res.skipped, "wall_s": wall, "run_wall_s": walls,
-                  "invocations": invocations, "wall_s_all": sum(i["wall_s"] for i in invocations)},
-        "machine": {"python": platform.python_version(), "machine": platform.machine(),
-                    "processor": platform.processor(), "cpus": __import__("os").cpu_count()},
-    }
-    text = json.dumps(doc, indent=2, default=_default)
+    doc = _document(s, rows, law, sweep, res, wall=wall, invocations=invocations)
+    text = json.dumps(doc, indent=2, default=json_default)
     write_text(out / "advantage.json", text)
     md = markdown(rows, law)
     write_text(out / "advantage.md", md)
@@ -191,6 +164,45 @@ def run(args: argparse.Namespace) -> int:
         figures = "; no figures (--no-figures)" if args.no_figures else f" and {len(written)} figures"
         print(f"wrote {out / 'advantage.json'}, {out / 'advantage.md'}, {res.path}{figures}")
     return 0
+
+
+def _check_before_work(args: argparse.Namespace) -> tuple[Path, Path]:
+    """Refuse what would fail at the end before any run: bad --workers, no matplotlib, the output
+    folder, a --no-resume that would discard finished runs. Returns the folder and the CSV."""
+    from ..io import check_output_dir
+    from .sweeping import check_resume
+
+    at_least("workers", args.workers, 1)
+    if not args.no_figures:  # before any work, not after the whole map
+        from .reproduce_figures import require_plotting
+
+        require_plotting()
+    out = check_output_dir(args.out, flag="--out")
+    csv_path = out / "advantage.csv"
+    check_resume(csv_path, resume=args.resume, force=args.force)
+    return out, csv_path
+
+
+def _document(s, rows: list[dict], law: dict, sweep, res, *, wall: float, invocations: list[dict]) -> dict:
+    """``advantage.json``: the rows, the law, the verdict and statistics, the settings and the sweep."""
+    from ..experiments import advantage as adv
+    from .sweeping import machine_info
+
+    reward_tests = adv.correct_rewards(rows)
+    stats = adv.statistics(rows, seed=s.seed)
+    verdict = adv.verdict_summary(rows)
+    walls = _walls(res.runs_path, sweep)
+    return {
+        "rows": rows, "law": law, "verdict": verdict, "statistics": stats, "reward_tests": reward_tests,
+        "settings": {"problems": list(s.problems), "runs": s.runs, "steps": s.steps, "samples": s.samples,
+                     "horizon": s.horizon, "seed": s.seed, "backend": s.backend,
+                     "aer_problems": list(s.aer_problems), "aer_runs": s.aer_runs, "aer_steps": s.aer_steps,
+                     "aer_backend": s.aer_backend},
+        "sweep": {"configurations": len(sweep.configs), "runs_total": res.total, "runs_done_now": res.done,
+                  "runs_skipped": res.skipped, "wall_s": wall, "run_wall_s": walls,
+                  "invocations": invocations, "wall_s_all": sum(i["wall_s"] for i in invocations)},
+        "machine": machine_info(),
+    }
 
 
 def _log_invocation(path: Path, *, wall: float, done: int, skipped: int) -> list[dict]:
@@ -212,18 +224,6 @@ def _walls(runs_path: Path, sweep) -> dict[str, float]:
         if b is not None:
             tot[b] = tot.get(b, 0.0) + float(r["wall_s"])
     return tot
-
-
-def _default(x):
-    import math
-
-    import numpy as np
-
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, np.generic):
-        return x.item()
-    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
 
 
 def _f(v, sem=None, digits=2) -> str:

@@ -31,7 +31,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="replace existing --qasm / --png files")
 
 
-def run(args: argparse.Namespace) -> int:
+def _check_first(args: argparse.Namespace) -> None:
+    """Refuse a bad --k and every output path before any compiling."""
     from ..guards import check_grover_power
     from ..io import check_output_dir, check_output_file
 
@@ -43,14 +44,11 @@ def run(args: argparse.Namespace) -> int:
             check_output_file(getattr(args, flag), force=args.force, flag=f"--{flag}")
     if args.write:
         check_output_dir(args.write, flag="--write")
-    from ..compile.inspect import (
-        COMPONENTS,
-        bound_circuit,
-        format_report,
-        inspect_query,
-        resolve_target,
-        write_circuits,
-    )
+
+
+def run(args: argparse.Namespace) -> int:
+    _check_first(args)
+    from ..compile.inspect import format_report, inspect_query, resolve_target, write_circuits
     from ..compile.template import belief_update_template
     from ..problems import load
 
@@ -70,20 +68,27 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_report(rep))
     if args.qasm or args.draw or args.png:
-        qc = bound_circuit(tpl, k=args.k, target=target, opt=args.opt)
-        if args.qasm:
-            from qiskit import qasm3
-
-            from ..io import write_text
-
-            write_text(args.qasm, qasm3.dumps(qc))
-            print(f"wrote OpenQASM 3 of {COMPONENTS[-1].replace('^k', f'^{args.k}')} to {args.qasm}",
-                  file=sys.stderr if args.json else sys.stdout)
-        if args.draw:
-            print(qc.draw(output="text", fold=-1), file=sys.stderr if args.json else sys.stdout)
-        if args.png:
-            _png(qc, args.png)
+        _circuit_outputs(args, tpl, target)
     return 0
+
+
+def _circuit_outputs(args: argparse.Namespace, tpl, target) -> None:
+    """B·G^k bound to the initial belief: --qasm, --draw and --png (notes on stderr under --json)."""
+    from ..compile.inspect import COMPONENTS, bound_circuit
+
+    qc = bound_circuit(tpl, k=args.k, target=target, opt=args.opt)
+    notes = sys.stderr if args.json else sys.stdout
+    if args.qasm:
+        from qiskit import qasm3
+
+        from ..io import write_text
+
+        write_text(args.qasm, qasm3.dumps(qc))
+        print(f"wrote OpenQASM 3 of {COMPONENTS[-1].replace('^k', f'^{args.k}')} to {args.qasm}", file=notes)
+    if args.draw:
+        print(qc.draw(output="text", fold=-1), file=notes)
+    if args.png:
+        _png(qc, args.png)
 
 
 def _png(qc, path: str) -> None:

@@ -44,27 +44,39 @@ def _short(text: str, n: int = 70) -> str:
     return text if len(text) <= n else text[: n - 1] + "…"
 
 
-def run(args: argparse.Namespace) -> int:
-    rows = _rows(args.sizes)
-    if args.name is not None:
-        match = [r for r in rows if r["name"] == args.name] or [r for r in rows if r["name"].lower() == args.name.lower()]
-        if len(match) != 1:
-            raise ValueError(f"no bundled problem {args.name!r}; bundled: {', '.join(r['name'] for r in rows)}")
-        rows = match
-        if not args.json:
-            for key, value in rows[0].items():
-                print(f"{key}: {value}")
-            return 0
-    if args.json:
-        print(json.dumps(rows if args.name is None else rows[0], indent=1))
-        return 0
-    size_cols = ("states", "actions", "observations") if args.sizes else ()
+def _find(rows: list[dict], name: str) -> dict:
+    """The row named ``name`` (exactly, else ignoring case); a ValueError listing them if none is."""
+    match = [r for r in rows if r["name"] == name] or [r for r in rows if r["name"].lower() == name.lower()]
+    if len(match) != 1:
+        raise ValueError(f"no bundled problem {name!r}; bundled: {', '.join(r['name'] for r in rows)}")
+    return match[0]
+
+
+def _print_table(rows: list[dict], sizes: bool) -> None:
+    """One problem a line: name, kind, (sizes,) origin."""
+    size_cols = ("states", "actions", "observations") if sizes else ()
     head = ["name", "kind", *size_cols, "origin"]
     table = [[r["name"], r["kind"], *(str(r.get(c, "")) for c in size_cols), _short(r["origin"])] for r in rows]
     widths = [max(len(h), *(len(t[i]) for t in table)) for i, h in enumerate(head)]
     print("  ".join(h.ljust(w) for h, w in zip(head, widths)).rstrip())
     for t in table:
         print("  ".join(c.ljust(w) for c, w in zip(t, widths)).rstrip())
+
+
+def run(args: argparse.Namespace) -> int:
+    rows = _rows(args.sizes)
+    if args.name is not None:
+        row = _find(rows, args.name)
+        if args.json:
+            print(json.dumps(row, indent=1))
+        else:
+            for key, value in row.items():
+                print(f"{key}: {value}")
+        return 0
+    if args.json:
+        print(json.dumps(rows, indent=1))
+        return 0
+    _print_table(rows, args.sizes)
     print("\nload any of them by name (qbrl run NAME, qbrl.load(NAME)); kind 'bif' is a Bayesian network "
           "for `qbrl query`. `qbrl problems NAME` shows a file, its origin and its terms.")
     return 0

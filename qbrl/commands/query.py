@@ -18,7 +18,7 @@ import sys
 import warnings
 from collections.abc import Mapping, Sequence
 
-from .run import BACKENDS, SCHEDULES
+from ..quantum.registry import backend_names, schedule_names
 
 HELP = "P(X | e) on a Bayesian network (BIF/XMLBIF or bundled) by quantum rejection sampling, with the exact answer"
 
@@ -32,10 +32,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--evidence", action="append", default=[], metavar="A=x,B=y",
                    help="observed values as NAME=VALUE pairs (label or index); repeatable")
     p.add_argument("--backend", default="aer",
-                   help=f"sampler backend: {', '.join(BACKENDS)} (default aer: real circuits on Qiskit Aer; "
+                   help=f"sampler backend: {', '.join(backend_names('cli'))} (default aer: real circuits on Qiskit Aer; "
                         "ideal: the circuits' exact law, no circuit)")
     p.add_argument("--schedule", default="exponential",
-                   help=f"Grover-power schedule: {', '.join(SCHEDULES)} or an int k (default exponential)")
+                   help=f"Grover-power schedule: {', '.join(schedule_names('cli'))} or an int k (default exponential)")
     p.add_argument("--samples", type=int, default=1000, help="accepted samples (default 1000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the schedule and the sampler (default 0)")
     p.add_argument("--max-queries", type=int, default=None, help="cap on queries (B or B† applications)")

@@ -38,13 +38,14 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
-import platform
 import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from .argtypes import at_least, positive_ints
 from .reproduce_data import BACKENDS, FULL, PAPER, QUICK, SCHEDULES, Config, ReproductionSettings
+from .sweeping import machine_info
 
 HELP = "reproduce the paper's table and its four figure types (ideal backend, a real-circuit subset on aer, emulation)"
 
@@ -61,16 +62,6 @@ def __getattr__(name: str) -> Any:  # the heavy half is imported on first use (k
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def _ints(text: str) -> tuple[int, ...]:
-    try:
-        out = tuple(int(x) for x in text.split(",") if x.strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated ints, got {text!r}") from None
-    if not out or min(out) < 1:
-        raise argparse.ArgumentTypeError(f"expected positive ints, got {text!r}")
-    return out
-
-
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true", help="a small version (CI): 3 runs x 6 steps, aer 1 x 2")
     p.add_argument("--problems", default="tiger,robot", help="comma-separated: tiger, robot (default both)")
@@ -78,7 +69,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--steps", type=int, default=None, help="steps per run (default 50; quick 6)")
     p.add_argument("--aer-runs", type=int, default=None, help="runs of the quantum agent on aer (default 5; quick 1)")
     p.add_argument("--aer-steps", type=int, default=None, help="steps of the aer runs (default 20; quick 2)")
-    p.add_argument("--fig2-samples", type=_ints, default=None,
+    p.add_argument("--fig2-samples", type=positive_ints, default=None,
                    help="l values of figure type 2 (default 5,15,50,100; quick: each problem's own l)")
     p.add_argument("--backend", default="ideal", choices=BACKENDS,
                    help="backend of the second quantum agent (default ideal: no circuit, the circuits' exact law)")
@@ -138,14 +129,17 @@ def on_interrupt(args: argparse.Namespace) -> str:
             "(table and figures are written at the end)")
 
 
+def _check_flags(args: argparse.Namespace) -> None:
+    at_least("workers", args.workers, 1)
+    if not args.scheduler_timeout > 0:
+        raise ValueError(f"--scheduler-timeout must be > 0, got {args.scheduler_timeout}")
+
+
 def run(args: argparse.Namespace) -> int:
     from ..io import check_output_dir
 
     s = settings(args)
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
-    if not args.scheduler_timeout > 0:
-        raise ValueError(f"--scheduler-timeout must be > 0, got {args.scheduler_timeout}")
+    _check_flags(args)
     from . import reproduce_table as rt
     from .reproduce_figures import draw_figures, require_plotting
 
@@ -157,7 +151,6 @@ def run(args: argparse.Namespace) -> int:
     out = check_output_dir(args.out, flag="--out")
     figs = check_output_dir(_figure_dir(args, out), flag="--figures") if figures else None
     from ..experiments.sweeps import read_rows, sweep_rows
-    from ..io import write_text
     from .sweeping import check_resume, execute_sweep
 
     csv_path = out / "sweep.csv"
@@ -169,8 +162,7 @@ def run(args: argparse.Namespace) -> int:
     res = execute_sweep(sweep, csv_path, name="qbrl reproduce", scheduler=args.scheduler, workers=args.workers,
                         resume=args.resume, progress=args.progress, timeout=args.scheduler_timeout)
     sweep_wall = time.perf_counter() - t0
-    rows = sweep_rows(read_rows(res.path), sweep)
-    results = rt.results(rows, s)
+    results = rt.results(sweep_rows(read_rows(res.path), sweep), s)
     table = rt.compute_table(results, s)
     t1 = time.perf_counter()
     points, source = ([], "none (--no-figures)") if figs is None else bench or rt.bench_points(None, s, sd)
@@ -184,16 +176,28 @@ def run(args: argparse.Namespace) -> int:
                   "run_wall_s_aer": walls["aer"], "run_wall_s_other": walls["other"],
                   "executor": args.scheduler or "process"},
         "figure1": {"source": source, "wall_s": bench_wall},
-        "machine": {"python": platform.python_version(), "machine": platform.machine(),
-                    "processor": platform.processor(), "cpus": __import__("os").cpu_count()},
+        "machine": machine_info(),
         "files": {"csv": str(res.path), "runs": str(res.runs_path), "figures": [str(p) for p in written]},
         "wall_s_total": time.perf_counter() - t_start,  # sweep, table, figure 1 and the figures
     }
-    md = rt.table_markdown(table, s)
+    _write_table(out, rt.table_markdown(table, s), table, meta)
+    _print_summary(res, walls, meta, out=out, figs=figs, written=written)
+    return 0
+
+
+def _write_table(out: Path, md: str, table: dict, meta: dict) -> None:
+    """``table.md`` and ``table.json`` (the table and ``meta``); the Markdown also to stdout."""
+    from ..io import json_default, write_text
+
     write_text(out / "table.md", md)
     write_text(out / "table.json", json.dumps(
-        {"table": {p: t.to_dict() for p, t in table.items()}, **meta}, indent=2, default=rt.json_default))
+        {"table": {p: t.to_dict() for p, t in table.items()}, **meta}, indent=2, default=json_default))
     print(md)
+
+
+def _print_summary(res, walls: dict, meta: dict, *, out: Path, figs: Path | None, written: list) -> None:
+    """The sweep's counts and walls, and what was written."""
+    sweep_wall, bench_wall = meta["sweep"]["wall_s"], meta["figure1"]["wall_s"]
     share = walls["aer"] / max(walls["aer"] + walls["other"], 1e-9)
     kept = f", {res.kept} other finished runs kept in sweep.csv" if res.kept else ""
     print(f"sweep: {res.done} runs now, {res.skipped} resumed{kept}, {sweep_wall:.1f} s wall; aer agent "
@@ -203,7 +207,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {out / 'table.md'}, {out / 'table.json'} and {res.path}; no figures (--no-figures)")
     else:
         print(f"wrote {out / 'table.md'}, {out / 'table.json'}, {res.path} and {len(written)} figures in {figs}")
-    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

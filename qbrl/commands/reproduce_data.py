@@ -2,7 +2,8 @@
 
 Shared by :mod:`qbrl.commands.reproduce` (the command line), :mod:`qbrl.commands.reproduce_table`
 (the sweep and the table) and :mod:`qbrl.commands.reproduce_figures`; it imports nothing but the
-standard library, so ``qbrl --help`` stays fast.
+standard library and the names registry (:mod:`qbrl.quantum.registry`, itself import-light), so
+``qbrl --help`` stays fast.
 
 - :class:`ReproductionSettings` — what one reproduction runs (frozen; :data:`FULL` and
   :data:`QUICK` are its two presets, the command line replaces fields of one of them);
@@ -17,10 +18,12 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, replace
 
+from ..quantum.registry import backend_names
+
 __all__ = ["PaperRow", "PAPER", "ReproductionSettings", "FULL", "QUICK", "Config", "configurations",
            "BACKENDS", "SCHEDULES", "AER"]
 
-BACKENDS = ("ideal", "aer", "statevector")
+BACKENDS = backend_names()  # every registered backend (the one list)
 SCHEDULES = ("exponential", "optimal")
 AER = "aer"  # the backend of the real-circuit subset (fewer runs and steps)
 
@@ -39,6 +42,12 @@ PAPER: dict[str, PaperRow] = {
     "tiger": PaperRow(samples=5, ratio=1.5, classical=-31.0, quantum=-4.0),
     "robot": PaperRow(samples=50, ratio=2.7, classical=66.0, quantum=69.0),
 }
+
+
+def _int_at_least(field: str, value: object, low: int) -> None:
+    """Refuse a ``field`` that is not an int (a bool is not) or is below ``low``, named by its flag."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"--{field.replace('_', '-')} must be >= {low}, got {value}")
 
 
 @dataclass(frozen=True)
@@ -67,9 +76,14 @@ class ReproductionSettings:
 
     def __post_init__(self) -> None:
         for k in ("runs", "steps", "aer_runs", "aer_steps", "bench_accepted"):
-            v = getattr(self, k)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"--{k.replace('_', '-')} must be >= 1, got {v}")
+            _int_at_least(k, getattr(self, k), 1)
+        self._check_problems()
+        self._check_points()
+        self._check_strategy()
+        _int_at_least("seed", self.seed, 0)
+
+    def _check_problems(self) -> None:
+        """The paper's problems, each once, at least one (stored as a tuple)."""
         object.__setattr__(self, "problems", tuple(self.problems))
         if not self.problems:
             raise ValueError("--problems: give at least one of tiger, robot")
@@ -78,6 +92,9 @@ class ReproductionSettings:
                 raise ValueError(f"unknown problem {pr!r}; the paper's are {sorted(PAPER)}")
         if len(set(self.problems)) != len(self.problems):
             raise ValueError(f"--problems: each problem once, got {list(self.problems)}")
+
+    def _check_points(self) -> None:
+        """Figure 2's l values (positive) and figure 1's P(e) values (in (0, 1]), stored as tuples."""
         if self.fig2_samples is not None:
             object.__setattr__(self, "fig2_samples", tuple(self.fig2_samples))
             if not self.fig2_samples or min(self.fig2_samples) < 1:
@@ -85,15 +102,16 @@ class ReproductionSettings:
         object.__setattr__(self, "bench_ps", tuple(float(p) for p in self.bench_ps))
         if not self.bench_ps or not all(0 < p <= 1 for p in self.bench_ps):
             raise ValueError(f"figure 1's P(e) values must lie in (0, 1], got {list(self.bench_ps)}")
+
+    def _check_strategy(self) -> None:
+        """The second quantum agent's backend (not aer: that one always runs) and schedule."""
         if self.backend not in BACKENDS:
             raise ValueError(f"--backend must be one of {BACKENDS}, got {self.backend!r}")
         if self.backend == AER:
             raise ValueError("--backend aer: the quantum agent on aer always runs (--aer-runs x --aer-steps); "
-                             "the second quantum agent needs another backend (ideal or statevector)")
+                             f"the second quantum agent needs another backend ({', '.join(b for b in BACKENDS if b != AER)})")
         if self.schedule not in SCHEDULES:
             raise ValueError(f"--schedule must be one of {SCHEDULES}, got {self.schedule!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"--seed must be >= 0, got {self.seed}")
 
     def clipped(self) -> ReproductionSettings:
         """The same settings with the Aer subset no larger than the other runs (``runs`` × ``steps``)."""

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..experiments.summary import Estimate
 from ..experiments.sweeps import Sweep, SweepConfig, read_rows
+from ..io import json_default
 from ..problems import load
 from .reproduce_data import AER, PAPER, Config, ReproductionSettings, configurations
 
@@ -313,35 +314,44 @@ def read_bench_json(path: str | Path) -> tuple[list[dict], str]:
     """The points of a ``scripts/bench_aer.py --json`` file and a line naming their source; one
     ``ValueError`` naming the file and what is wrong with it (``reproduce`` reads it before any work)."""
     where = f"--bench-json {str(path)!r}"
-    p = Path(path)
+    data = _read_json(Path(path), where)
+    kind = "not a scripts/bench_aer.py --json file"
+    points = data.get("points") if isinstance(data, dict) else None
+    if not isinstance(points, list) or not points:
+        raise ValueError(f"{where}: {kind} (it needs a non-empty 'points' list)")
+    for i, pt in enumerate(points):
+        _check_point(i, pt, where, kind)
+    return points, f"{path} (backend {data.get('backend', '?')})"
+
+
+def _read_json(p: Path, where: str):
+    """The JSON value of file ``p``; a ``ValueError`` for no file, a folder, unreadable or bad JSON."""
     if not p.exists():
         raise ValueError(f"{where}: no such file")
     if p.is_dir():
         raise ValueError(f"{where} is a folder; give the file that `scripts/bench_aer.py --json` printed")
     try:
-        data = json.loads(p.read_bytes().decode("utf-8"))
+        return json.loads(p.read_bytes().decode("utf-8"))
     except OSError as exc:
         raise ValueError(f"{where}: cannot read it ({exc.strerror})") from None
     except UnicodeDecodeError:
         raise ValueError(f"{where}: not a text file (not UTF-8)") from None
     except json.JSONDecodeError as exc:
         raise ValueError(f"{where}: not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno})") from None
-    kind = "not a scripts/bench_aer.py --json file"
-    points = data.get("points") if isinstance(data, dict) else None
-    if not isinstance(points, list) or not points:
-        raise ValueError(f"{where}: {kind} (it needs a non-empty 'points' list)")
-    for i, pt in enumerate(points):
-        missing = [k for k in _POINT_KEYS if not isinstance(pt, dict) or k not in pt]
-        if missing:
-            raise ValueError(f"{where}: {kind} (point {i} has no {', '.join(map(repr, missing))})")
-        try:
-            ok = 0 < float(pt["p"]) <= 1 and float(pt["queries_per_accepted"]) > 0
-        except (TypeError, ValueError):
-            ok = False
-        if not ok:
-            raise ValueError(f"{where}: point {i} needs 0 < p <= 1 and queries_per_accepted > 0, got "
-                             f"p={pt['p']!r}, queries_per_accepted={pt['queries_per_accepted']!r}")
-    return points, f"{path} (backend {data.get('backend', '?')})"
+
+
+def _check_point(i: int, pt, where: str, kind: str) -> None:
+    """Point ``i`` of a bench file has figure 1's keys, 0 < p <= 1 and a positive cost."""
+    missing = [k for k in _POINT_KEYS if not isinstance(pt, dict) or k not in pt]
+    if missing:
+        raise ValueError(f"{where}: {kind} (point {i} has no {', '.join(map(repr, missing))})")
+    try:
+        ok = 0 < float(pt["p"]) <= 1 and float(pt["queries_per_accepted"]) > 0
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ValueError(f"{where}: point {i} needs 0 < p <= 1 and queries_per_accepted > 0, got "
+                         f"p={pt['p']!r}, queries_per_accepted={pt['queries_per_accepted']!r}")
 
 
 def bench_points(bench_json: str | None, s: ReproductionSettings, sd: ReproductionSeeds) -> tuple[list[dict], str]:
@@ -362,11 +372,3 @@ def run_walls(runs_path: Path, sweep: Sweep) -> dict:
     for r in read_rows(runs_path):
         tot["aer" if r["config_hash"] in aer else "other"] += float(r["wall_s"])
     return tot
-
-
-def json_default(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, np.generic):
-        return x.item()
-    raise TypeError(f"not JSON serialisable: {type(x).__name__}")

@@ -13,6 +13,10 @@ import sys
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
+from ..quantum import registry
+from ..quantum.registry import backend_names, schedule_names
+from .argtypes import at_least, budget, strategy_help
+
 if TYPE_CHECKING:  # the heavy layers are imported in run(), so --help stays fast
     from ..experiments import Agent, Episode
     from ..experiments.progress import Progress as _ProgressType
@@ -26,21 +30,9 @@ __all__ = ["HELP", "add_arguments", "run", "add_common_arguments", "agent_option
 
 # the choices of the flags (tests check them against qbrl.experiments and qbrl.quantum)
 AGENT_KINDS = ("exact", "filter", "classical", "weighted", "proposal", "quantum", "emulated")
-BACKENDS = ("aer", "aer-mps", "ideal", "statevector")
-SCHEDULES = ("exponential", "warm", "optimal", "oracle", "noise-aware", "adaptive")
+BACKENDS = backend_names("cli")
+SCHEDULES = schedule_names("cli")
 RESULTS_DOC = "docs/results.md"
-
-
-def _budget(text: str) -> int | str:
-    if text == "auto":
-        return text
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"budget must be a positive int or 'auto', got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"budget must be a positive int or 'auto', got {text!r}")
-    return value
 
 
 def add_common_arguments(p: argparse.ArgumentParser, *, runs: int) -> None:
@@ -48,14 +40,12 @@ def add_common_arguments(p: argparse.ArgumentParser, *, runs: int) -> None:
     p.add_argument("problem", help="bundled name (tiger, robot, gridworld, or a shipped file: see `qbrl problems`), "
                    ".pomdp/.pomdpx path, or a family spec such as random:states=6 or search:bits=4")
     p.add_argument("--backend", default="aer", choices=BACKENDS,
-                   help="quantum backend: aer (default; real circuits on Qiskit Aer), aer-mps (Aer's exact "
-                   "matrix-product-state method, faster on weakly entangled factored networks), ideal (no circuit: "
-                   "the circuits' exact distribution), statevector (Qiskit's reference sampler)")
+                   help=f"quantum backend. {strategy_help(registry.BACKENDS, BACKENDS)}")
     p.add_argument("--noise", default=None, metavar="SPEC",
                    help="run the circuits on a noisy Aer simulator: e2=..,e1=..,ro=.. (gate and readout errors), "
                         "a two-qubit error (e1 = e2/10, readout 5*e2), or a fake IBM device name (ibm extra)")
     p.add_argument("--schedule", default="exponential", choices=SCHEDULES,
-                   help="Grover-power schedule of the quantum sampler (default exponential)")
+                   help=f"Grover-power schedule of the quantum sampler. {strategy_help(registry.SCHEDULES, SCHEDULES)}")
     p.add_argument("--threads", type=int, default=None,
                    help="cap on Aer's threads (default: 1 below 16 qubits, Aer's own choice above)")
     p.add_argument("--horizon", type=int, default=2, help="lookahead horizon H (default 2)")
@@ -67,7 +57,7 @@ def add_common_arguments(p: argparse.ArgumentParser, *, runs: int) -> None:
     p.add_argument("--observation", default=None, choices=("direct", "exact", "shots"),
                    help="P(o | b, a) of the tree: direct (m samples, the default), exact, or shots (from the "
                         "belief updates' own shots, no samples of its own; classical and quantum agents)")
-    p.add_argument("--budget", type=_budget, default=None,
+    p.add_argument("--budget", type=budget, default=None,
                    help="queries per belief update (an int, or 'auto' = ceil(l / P̂(o)))")
     p.add_argument("--steps", type=int, default=50, help="steps per run (default 50)")
     p.add_argument("--runs", type=int, default=runs, help=f"independent runs (default {runs})")
@@ -95,23 +85,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_common_arguments(p, runs=1)
 
 
+# lower bounds of the numeric flags, checked in this order (None: a flag not given)
+_AT_LEAST = (("horizon", 1), ("samples", 1), ("runs", 1), ("steps", 0), ("seed", 0), ("reward_samples", 0),
+             ("observation_samples", 0), ("threads", 1))
+
+
 def agent_options(args: argparse.Namespace, ddn: DynamicDecisionNetwork | None = None) -> dict:
     """Keyword arguments of :func:`qbrl.experiments.make_agent` from the parsed flags (``ddn``
     calibrates the noise-aware schedule under ``--noise``)."""
-    for flag in ("horizon", "samples", "steps", "runs"):
-        if getattr(args, flag) < 1 and flag != "steps":
-            raise ValueError(f"--{flag} must be >= 1, got {getattr(args, flag)}")
-    if args.steps < 0:
-        raise ValueError(f"--steps must be >= 0, got {args.steps}")
-    if args.seed < 0:
-        raise ValueError(f"--seed must be >= 0, got {args.seed}")
-    for flag in ("reward_samples", "observation_samples", "threads"):
-        v = getattr(args, flag, None)
-        if v is not None and (v < 0 or (flag == "threads" and v < 1)):
-            raise ValueError(f"--{flag.replace('_', '-')} must be >= {1 if flag == 'threads' else 0}, got {v}")
+    for flag, low in _AT_LEAST:
+        at_least(flag, getattr(args, flag, None), low)
     backend, schedule = args.backend, args.schedule
     if getattr(args, "noise", None):
-        from ..quantum.noise import noisy_options
+        from .noise_args import noisy_options
 
         backend, schedule = noisy_options(args.noise, ddn, backend=backend, schedule=schedule)
     opts = {
@@ -119,6 +105,13 @@ def agent_options(args: argparse.Namespace, ddn: DynamicDecisionNetwork | None =
         "schedule": schedule, "reward_samples": args.reward_samples,
         "observation_samples": args.observation_samples, "threads": args.threads,
     }
+    return {**opts, **_optional_options(args)}
+
+
+def _optional_options(args: argparse.Namespace) -> dict:
+    """The options of the flags given only sometimes (``--observation``, ``--memory-limit``,
+    ``--max-tree-size``)."""
+    opts: dict = {}
     if getattr(args, "observation", None) is not None:
         opts["observation"] = args.observation
     if getattr(args, "memory_limit", None) is not None:
@@ -126,8 +119,7 @@ def agent_options(args: argparse.Namespace, ddn: DynamicDecisionNetwork | None =
 
         opts["memory_limit"] = parse_bytes(args.memory_limit)
     if getattr(args, "max_tree_size", None) is not None:
-        if args.max_tree_size < 1:
-            raise ValueError(f"--max-tree-size must be >= 1, got {args.max_tree_size}")
+        at_least("max_tree_size", args.max_tree_size, 1)
         opts["max_tree_size"] = args.max_tree_size
     return opts
 
@@ -203,31 +195,13 @@ def report(command: str, args: argparse.Namespace, ddn: DynamicDecisionNetwork, 
     if args.out:
         write_csv(args.out, ddn, results)
     if args.json:
-        print(json.dumps({
-            "command": command, "problem": ddn.name, "protocol": protocol, "seed": args.seed,
-            "steps": args.steps, "runs": args.runs,
-            "agents": [{"name": a.name, "kind": a.kind, "planner": a.planner.describe(),
-                        "emulation": a.kind == "emulated"} for a in agents],
-            "summary": [s.to_dict() for s in summaries],
-            "episodes": [{"agent": e.agent, "run": e.run, "total_reward": e.total_reward,
-                          "queries": e.queries, "belief_queries": e.belief_stats.queries,
-                          "accepted": e.belief_stats.accepted} for eps in results.values() for e in eps],
-            "csv": args.out,
-        }, default=str))
+        print(json.dumps(_json_report(command, args, ddn, agents, results, summaries, protocol), default=str))
         return 0
     head = f"{ddn.name}: {args.runs} run(s) x {args.steps} steps, H={args.horizon}, l={args.samples}"
     if protocol:
         head += f", protocol {protocol}"
     print(head + f", seed {args.seed}")
-    cols = ("agent", "cum. reward", "belief queries", "all queries", "cost ratio", "c_l/q_l")
-    rows = [(s.agent, s.reward.format(1), s.belief_queries.format(0), s.queries.format(0),
-             s.cost_ratio.format(2), s.ideal_ratio.format(2)) for s in summaries]
-    if not (len(results) > 1 and "classical" in results):  # one agent, or no reference: no cost ratio
-        cols, rows = cols[:4] + cols[5:], [r[:4] + r[5:] for r in rows]
-    widths = [max(len(c), *(len(r[i]) for r in rows)) for i, c in enumerate(cols)]
-    print("  ".join(c.ljust(w) for c, w in zip(cols, widths)))
-    for r in rows:
-        print("  ".join(x.ljust(w) for x, w in zip(r, widths)))
+    _print_table(summaries, with_ratio=_has_cost_ratio(results))
     import textwrap
 
     for line in explain(args, results):
@@ -238,6 +212,40 @@ def report(command: str, args: argparse.Namespace, ddn: DynamicDecisionNetwork, 
     if args.out:
         print(f"wrote {args.out}")
     return 0
+
+
+def _json_report(command: str, args: argparse.Namespace, ddn: DynamicDecisionNetwork, agents: Sequence[Agent],
+                 results: Mapping[str, Sequence[Episode]], summaries: Sequence, protocol: str | None) -> dict:
+    """The ``--json`` object of :func:`report`."""
+    return {
+        "command": command, "problem": ddn.name, "protocol": protocol, "seed": args.seed,
+        "steps": args.steps, "runs": args.runs,
+        "agents": [{"name": a.name, "kind": a.kind, "planner": a.planner.describe(),
+                    "emulation": a.kind == "emulated"} for a in agents],
+        "summary": [s.to_dict() for s in summaries],
+        "episodes": [{"agent": e.agent, "run": e.run, "total_reward": e.total_reward,
+                      "queries": e.queries, "belief_queries": e.belief_stats.queries,
+                      "accepted": e.belief_stats.accepted} for eps in results.values() for e in eps],
+        "csv": args.out,
+    }
+
+
+def _has_cost_ratio(results: Mapping[str, Sequence[Episode]]) -> bool:
+    """Whether the table has a cost-ratio column: several agents, the classical one among them."""
+    return len(results) > 1 and "classical" in results
+
+
+def _print_table(summaries: Sequence, *, with_ratio: bool) -> None:
+    """The summary table, one agent a row (no cost ratio for one agent, or with no reference)."""
+    cols = ("agent", "cum. reward", "belief queries", "all queries", "cost ratio", "c_l/q_l")
+    rows = [(s.agent, s.reward.format(1), s.belief_queries.format(0), s.queries.format(0),
+             s.cost_ratio.format(2), s.ideal_ratio.format(2)) for s in summaries]
+    if not with_ratio:
+        cols, rows = cols[:4] + cols[5:], [r[:4] + r[5:] for r in rows]
+    widths = [max(len(c), *(len(r[i]) for r in rows)) for i, c in enumerate(cols)]
+    print("  ".join(c.ljust(w) for c, w in zip(cols, widths)))
+    for r in rows:
+        print("  ".join(x.ljust(w) for x, w in zip(r, widths)))
 
 
 def paired_difference(results: Mapping[str, Sequence[Episode]], agent: str, reference: str) -> tuple[float, float, int]:
@@ -253,18 +261,20 @@ def paired_difference(results: Mapping[str, Sequence[Episode]], agent: str, refe
     return mean, math.sqrt(var / len(d)), len(d)
 
 
+_PROTOCOL_LINES = {
+    "samples": "protocol samples = every agent accepts the same l samples per belief update, so compare "
+               "their queries (the cost of the same quality)",
+    "budget": "protocol budget = every agent gets the same queries per belief update (--budget, by default "
+              "ceil(l / P̂(o)) for P̂(o) the estimated probability of the observation), so compare their "
+              "rewards",
+    "emulated": "protocol emulated = the paper's own protocol: every quantum agent is replaced by the "
+                "classical agent given round(l · c_l/q_l) samples, no circuit",
+}
+
+
 def explain(args: argparse.Namespace, results: Mapping[str, Sequence[Episode]]) -> list[str]:
     """The lines under the table that make it readable for someone who read only the README."""
-    has_ratio = len(results) > 1 and "classical" in results  # as in report: the cost-ratio column
-    protocols = {
-        "samples": "protocol samples = every agent accepts the same l samples per belief update, so compare "
-                   "their queries (the cost of the same quality)",
-        "budget": "protocol budget = every agent gets the same queries per belief update (--budget, by default "
-                  "ceil(l / P̂(o)) for P̂(o) the estimated probability of the observation), so compare their "
-                  "rewards",
-        "emulated": "protocol emulated = the paper's own protocol: every quantum agent is replaced by the "
-                    "classical agent given round(l · c_l/q_l) samples, no circuit",
-    }
+    has_ratio = _has_cost_ratio(results)  # as in report: the cost-ratio column
     runs = max((len(eps) for eps in results.values()), default=0)
     table = ("Table: one run: no error bar (the numbers are that run's; --runs 5 or more gives mean ± s.e.m.)."
              if runs <= 1 else f"Table: mean ± s.e.m. over {runs} runs.")
@@ -275,15 +285,23 @@ def explain(args: argparse.Namespace, results: Mapping[str, Sequence[Episode]]) 
         "trees and the real update after each step); all queries = belief queries plus those of the expected "
         "rewards and observation probabilities (--reward-samples, --observation-samples).",
     ]
-    if getattr(args, "protocol", None) in protocols:
-        lines.append(protocols[args.protocol] + ".")
+    if getattr(args, "protocol", None) in _PROTOCOL_LINES:
+        lines.append(_PROTOCOL_LINES[args.protocol] + ".")
     ratio = ("cost ratio = the classical agent's belief-update queries per accepted sample divided by this "
              "agent's, paired by run (run r of every agent sees the same hidden state): the honest, measured ratio "
              "(every Grover iteration paid; above 1 the quantum agent paid less, below 1 it paid more). "
              if has_ratio else "")
     lines.append(f"{ratio}c_l/q_l = the paper's ideal ratio from exact probabilities of the agent's trees "
                  "(no circuit overhead).")
-    kinds = {e.kind for eps in results.values() for e in eps[:1]}
+    lines += _kind_lines({e.kind for eps in results.values() for e in eps[:1]}, has_ratio=has_ratio)
+    lines += _difference_lines(results)
+    lines.append(f"Full results, on the paper's settings and real circuits: {RESULTS_DOC}.")
+    return lines
+
+
+def _kind_lines(kinds: set[str], *, has_ratio: bool) -> list[str]:
+    """What the table's numbers mean for the weighted, proposal and filter agents."""
+    lines = []
     if kinds & {"weighted", "proposal"}:
         lines.append("weighted (likelihood weighting) and proposal (the evidence-aware particle update): l is an "
                      "effective sample size (Σw)²/Σw²" + (", and their cost ratio uses queries per effective sample."
@@ -291,24 +309,34 @@ def explain(args: argparse.Namespace, results: Mapping[str, Sequence[Episode]]) 
     if "filter" in kinds:
         lines.append("filter: exact belief updates (no queries; their cost is counted in evaluations, "
                      "docs/nomenclature.md).")
-    names = list(results)
+    return lines
+
+
+def _difference_lines(results: Mapping[str, Sequence[Episode]]) -> list[str]:
+    """Per agent, its paired cumulative-reward difference to the classical agent and a verdict."""
     ref = "classical" if "classical" in results else None
-    for name in names:
-        if ref is None or name == ref or not results[name]:
+    if ref is None:
+        return []
+    lines = []
+    for name in results:
+        if name == ref or not results[name]:
             continue
         mean, sem, n = paired_difference(results, name, ref)
         if n == 0:
             continue
-        if n < 2 or not math.isfinite(sem):
-            verdict = "one run: no error bar, so no verdict (use --runs 5 or more)"
-        elif abs(mean) <= 2 * sem:
-            verdict = "inside its error (|difference| <= 2 s.e.m.): no clear difference"
-        else:
-            verdict = f"outside its error (> 2 s.e.m.): {name} {'better' if mean > 0 else 'worse'}"
         err = "" if not math.isfinite(sem) else f" ± {sem:.1f}"
-        lines.append(f"cum. reward {name} − {ref}: {mean:+.1f}{err} over {n} paired run(s); {verdict}.")
-    lines.append(f"Full results, on the paper's settings and real circuits: {RESULTS_DOC}.")
+        lines.append(f"cum. reward {name} − {ref}: {mean:+.1f}{err} over {n} paired run(s); "
+                     f"{_verdict(name, mean, sem, n)}.")
     return lines
+
+
+def _verdict(name: str, mean: float, sem: float, n: int) -> str:
+    """Whether a paired difference of ``n`` runs is outside its error (2 s.e.m.)."""
+    if n < 2 or not math.isfinite(sem):
+        return "one run: no error bar, so no verdict (use --runs 5 or more)"
+    if abs(mean) <= 2 * sem:
+        return "inside its error (|difference| <= 2 s.e.m.): no clear difference"
+    return f"outside its error (> 2 s.e.m.): {name} {'better' if mean > 0 else 'worse'}"
 
 
 def on_interrupt(args: argparse.Namespace) -> str:

@@ -1,12 +1,15 @@
-"""What the sweep commands (``qbrl reproduce``, ``qbrl advantage``) share: the resume check and
-running a sweep on an executor with Ctrl-C stopping its workers at once."""
+"""What the sweep commands (``qbrl reproduce``, ``qbrl advantage``) share: the resume check,
+running a sweep on an executor with Ctrl-C stopping its workers at once, and the machine their
+JSON records."""
 
 from __future__ import annotations
 
+import os
+import platform
 from pathlib import Path
 from typing import Any
 
-__all__ = ["check_resume", "execute_sweep", "stop_executor"]
+__all__ = ["check_resume", "execute_sweep", "stop_executor", "machine_info"]
 
 
 def check_resume(csv_path: Path, *, resume: bool, force: bool) -> None:
@@ -21,9 +24,9 @@ def check_resume(csv_path: Path, *, resume: bool, force: bool) -> None:
 def execute_sweep(sweep: Any, csv_path: Path, *, name: str, scheduler: str | None, workers: int | None,
                   resume: bool, progress: bool, timeout: float | None = None):
     """Run ``sweep`` into ``csv_path`` on the executor of ``scheduler``; returns the ``SweepResult``."""
-    from ..experiments.sweeps import DASK_TIMEOUT, SweepProgress, make_executor, run_sweep
+    from ..experiments.sweeps import DASK_TIMEOUT, SweepProgress, make_pool, run_sweep
 
-    ex = make_executor(scheduler, workers=workers, timeout=DASK_TIMEOUT if timeout is None else timeout)
+    ex = make_pool(scheduler, workers=workers, timeout=DASK_TIMEOUT if timeout is None else timeout)
     try:
         res = run_sweep(sweep, csv_path, executor=ex, resume=resume, progress=SweepProgress(name, enabled=progress))
     except KeyboardInterrupt:
@@ -43,3 +46,9 @@ def stop_executor(ex) -> None:
         ex.shutdown(wait=False, cancel_futures=True)
     except Exception:  # noqa: BLE001 - best effort on the way out
         pass
+
+
+def machine_info() -> dict:
+    """The ``machine`` of a sweep's JSON: Python version, machine, processor and cores."""
+    return {"python": platform.python_version(), "machine": platform.machine(),
+            "processor": platform.processor(), "cpus": os.cpu_count()}

@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from .argtypes import at_least
+
 HELP = "exact belief tracking on a problem with a hidden state, one printed belief per step"
 
 
@@ -25,41 +27,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from ..exact import belief_update, expected_reward
     from ..problems import load
-    from ..rng import as_generator
-    from ..sampling import direct_sample, sample_columns
 
-    if args.steps < 0:
-        raise ValueError(f"--steps must be >= 0, got {args.steps}")
-    if args.seed < 0:
-        raise ValueError(f"--seed must be >= 0, got {args.seed}")
+    at_least("steps", args.steps, 0)
+    at_least("seed", args.seed, 0)
     ddn = load(args.problem)
-    if args.actions is not None and not args.actions.strip(",").strip():
-        raise ValueError(f"--actions {args.actions!r} names no action; give labels or indices such as "
-                         f"{','.join(ddn.action_labels[:2])} (or leave --actions out for the first action)")
-    actions = [ddn.action_index(a) for a in args.actions.split(",")] if args.actions else [0]
-    gen = as_generator(args.seed)
-    cols = {c: i for i, c in enumerate(sample_columns(ddn))}
-    belief = ddn.initial_belief()
-    state = np.unravel_index(gen.choice(ddn.n_states, p=belief.reshape(-1)), ddn.state_shape)
-    rows = []
-    for t in range(args.steps):
-        a = actions[t % len(actions)]
-        onehot = np.zeros(ddn.state_shape)
-        onehot[state] = 1.0
-        x, _ = direct_sample(ddn, onehot, a, 1, rng=gen)
-        o = int(np.ravel_multi_index([x[0, cols[n]] for n in ddn.observations], ddn.observation_shape))
-        r = sum(float(ddn.variables[n].values[x[0, cols[n]]]) for n in ddn.rewards)
-        er = expected_reward(ddn, belief, a)
-        belief = belief_update(ddn, belief, a, o)
-        state = tuple(int(x[0, cols[n]]) for n in ddn.next_states)
-        rows.append({
-            "t": t, "action": ddn.action_labels[a], "observation": ddn.observation_labels[o],
-            "reward": r, "expected_reward": er, "belief": belief.reshape(-1).round(6).tolist(),
-        })
+    rows = _simulate(ddn, _actions(ddn, args.actions), steps=args.steps, seed=args.seed)
     labels = state_labels(ddn)
     if args.json:
         print(json.dumps({"problem": ddn.name, "seed": args.seed, "state_variables": list(ddn.states),
@@ -73,6 +46,45 @@ def run(args: argparse.Namespace) -> int:
         print(f"t={row['t']:>3}  {row['action']:<14} -> {row['observation']:<14} "
               f"reward {row['reward']:>6.1f}  belief {b}")
     return 0
+
+
+def _actions(ddn, text: str | None) -> list[int]:
+    """The indices of ``--actions`` (labels or indices, comma-separated); None: the first action."""
+    if text is not None and not text.strip(",").strip():
+        raise ValueError(f"--actions {text!r} names no action; give labels or indices such as "
+                         f"{','.join(ddn.action_labels[:2])} (or leave --actions out for the first action)")
+    return [ddn.action_index(a) for a in text.split(",")] if text else [0]
+
+
+def _simulate(ddn, actions: list[int], *, steps: int, seed: int) -> list[dict]:
+    """The hidden-state simulation: per step the action (cycling over ``actions``), the drawn
+    observation and reward, the expected reward and the exact belief after the update."""
+    import numpy as np
+
+    from ..exact import belief_update, expected_reward
+    from ..rng import as_generator
+    from ..sampling import direct_sample, sample_columns
+
+    gen = as_generator(seed)
+    cols = {c: i for i, c in enumerate(sample_columns(ddn))}
+    belief = ddn.initial_belief()
+    state = np.unravel_index(gen.choice(ddn.n_states, p=belief.reshape(-1)), ddn.state_shape)
+    rows = []
+    for t in range(steps):
+        a = actions[t % len(actions)]
+        onehot = np.zeros(ddn.state_shape)
+        onehot[state] = 1.0
+        x, _ = direct_sample(ddn, onehot, a, 1, rng=gen)
+        o = int(np.ravel_multi_index([x[0, cols[n]] for n in ddn.observations], ddn.observation_shape))
+        r = sum(float(ddn.variables[n].values[x[0, cols[n]]]) for n in ddn.rewards)
+        er = expected_reward(ddn, belief, a)
+        belief = belief_update(ddn, belief, a, o)
+        state = tuple(int(x[0, cols[n]]) for n in ddn.next_states)
+        rows.append({
+            "t": t, "action": ddn.action_labels[a], "observation": ddn.observation_labels[o],
+            "reward": r, "expected_reward": er, "belief": belief.reshape(-1).round(6).tolist(),
+        })
+    return rows
 
 
 def state_labels(ddn) -> list[str]:

@@ -1,68 +1,57 @@
-"""The compile cache: every compiled piece built once, shared, and built only when used.
+"""The compile cache: a plain store of compiled pieces, each built once and only when used.
 
-Keys (network, action, observation, target, optimisation level), held in a hierarchy:
+A :class:`CompileCache` maps (network, key) to a value: ``get(ddn, key, factory)`` returns the
+entry, calling ``factory()`` the first time. It knows nothing of what it holds; the lookups that
+build on a miss live beside their builders and choose their keys:
 
-- per network and pruned target set: the :class:`~qbrl.compile.layout.Layout` (and whether it
-  takes the clean ancilla), the zero reflection ``S_0`` and, per observation, the evidence
-  oracle ``S_e`` (neither depends on the action);
-- per (network, action, layout): the :class:`NetworkPart`, i.e. ``B`` (the network's CPTs with the
-  belief as Parameters), transpiled once per (target, level), and its inverse ``B†`` derived from
-  the transpiled ``B`` gate by gate (:func:`qbrl.compile.targets.inverse_in_basis`);
-- per (network, action, observation): the :class:`~qbrl.compile.template.BeliefUpdateTemplate`,
-  which only adds ``S_e`` and the decoding, and composes ``G`` and ``B·G^k`` from the pieces.
+- :func:`qbrl.compile.parts.cached_layout`: per network and pruned target set, the
+  :class:`~qbrl.compile.layout.Layout` (and whether it takes the clean ancilla);
+- :func:`qbrl.compile.parts.cached_network_part`: per (network, action, layout), the
+  :class:`~qbrl.compile.parts.NetworkPart`, i.e. ``B`` (the network's CPTs with the belief as
+  Parameters), transpiled once per (target, level), and its inverse ``B†`` derived from the
+  transpiled ``B`` gate by gate (:func:`qbrl.compile.targets.inverse_in_basis`);
+- :func:`qbrl.compile.parts.cached_zero_reflection` and
+  :func:`~qbrl.compile.parts.cached_evidence_oracle`: the zero reflection ``S_0`` per layout and
+  the evidence oracle ``S_e`` per observation (neither depends on the action);
+- :func:`qbrl.compile.template.belief_update_template` (per (network, action, observation)),
+  :func:`~qbrl.compile.template.observation_template` and
+  :func:`~qbrl.compile.template.reward_template` (per (network, action)): the templates, which
+  only add ``S_e`` and the decoding and compose ``G`` and ``B·G^k`` from the pieces.
 
 A :class:`CompileCache` is owned by whoever executes circuits (the executors of
 :mod:`qbrl.quantum` take one; :data:`DEFAULT_CACHE` serves the module-level functions). Entries
 are keyed by the network object weakly: they go when the network goes, and the network itself
 stays a pure value (it holds no compiled circuit).
+
+>>> import qbrl
+>>> cache, tiger = CompileCache(), qbrl.load("tiger")
+>>> cache.get(tiger, ("answer",), lambda: 42), cache.get(tiger, ("answer",), lambda: 0)
+(42, 42)
+>>> list(cache.entries(tiger))
+[('answer',)]
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Hashable
 from typing import Any
 
 from ..derived import DerivedCache
-from ..model import DynamicDecisionNetwork
 
 __all__ = ["CompileCache", "DEFAULT_CACHE"]
 
 
 class CompileCache:
-    """Compiled templates and pieces; see the module docstring."""
+    """Compiled templates and pieces by (network, key); see the module docstring."""
 
     def __init__(self) -> None:
         self._store = DerivedCache("compile")
 
-    def get(self, ddn: DynamicDecisionNetwork, key: tuple, factory) -> Any:
+    def get(self, ddn: Any, key: Hashable, factory: Callable[[], Any]) -> Any:
         """The entry ``key`` of ``ddn``, built by ``factory()`` the first time."""
         return self._store.get(ddn, key, factory)
 
-    def belief_update(self, ddn: DynamicDecisionNetwork, action: Any, observation: Any, *,
-                      ancilla: bool | None = None):
-        """The belief-update template for (action, observation); see :func:`belief_update_template`."""
-        from .template import _build_belief_update
-
-        a, o = ddn.action_index(action), ddn.observation_index(observation)
-        if ancilla is not None and not isinstance(ancilla, bool):
-            raise ValueError(f"ancilla must be True, False or None, got {ancilla!r}")
-        return self.get(ddn, ("belief_update", a, o, ancilla),
-                        lambda: _build_belief_update(self, ddn, a, o, ancilla))
-
-    def observation(self, ddn: DynamicDecisionNetwork, action: Any):
-        from .template import ObservationTemplate
-
-        a = ddn.action_index(action)
-        return self.get(ddn, ("observation", a), lambda: ObservationTemplate(ddn, a, ddn.observations, cache=self))
-
-    def reward(self, ddn: DynamicDecisionNetwork, action: Any):
-        from .template import RewardTemplate
-
-        a = ddn.action_index(action)
-        if not ddn.rewards:
-            raise ValueError(f"network {ddn.name!r} has no reward variable")
-        return self.get(ddn, ("reward", a), lambda: RewardTemplate(ddn, a, ddn.rewards, cache=self))
-
-    def entries(self, ddn: DynamicDecisionNetwork) -> dict:
+    def entries(self, ddn: Any) -> dict:
         """What is cached for ``ddn`` (a copy), for inspection and tests."""
         return self._store.entries(ddn)
 

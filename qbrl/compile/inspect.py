@@ -59,6 +59,11 @@ def resolve_target(basis: str | None = None, target: str | None = None, *, num_q
     if target in ("generic-line", "generic-heavyhex"):
         backend = generic_backend(target.split("-")[1], num_qubits)
         return CompileTarget(as_target(backend).basis, backend, f"{target} ({backend.num_qubits} qubits)")
+    return _fake_backend(target)
+
+
+def _fake_backend(target: str) -> Any:
+    """The fake IBM backend named ``target`` (case, dashes and a ``Fake`` prefix ignored)."""
     try:
         from qiskit_ibm_runtime import fake_provider
     except ImportError:

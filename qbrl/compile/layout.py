@@ -29,14 +29,9 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from ..guards import qubit_width as width  # ceil(log2 card), at least 1: the one definition
+
 __all__ = ["Layout", "width"]
-
-
-def width(card: int) -> int:
-    """Qubits for a variable with ``card`` values: ``ceil(log2 card)``, at least 1."""
-    if card < 1:
-        raise ValueError(f"a variable needs at least one value, got card {card}")
-    return max(1, (int(card) - 1).bit_length())
 
 
 class Layout:

@@ -32,11 +32,12 @@ from collections.abc import Mapping, Sequence
 from functools import cache
 from typing import Any
 
-from qiskit import QuantumCircuit, transpile
+from qiskit import QuantumCircuit
 from qiskit.circuit import ParameterExpression
 from qiskit.circuit.library import MCPhaseGate, grover_operator
 
 from .layout import Layout
+from .targets import transpile_to
 
 __all__ = ["mcz", "mcz_cost", "mcphase", "mcphase_cost", "evidence_oracle", "zero_reflection", "amplification_operator", "wants_ancilla"]
 
@@ -59,7 +60,7 @@ def _synthesis(n_ctrl: int, kind: str) -> QuantumCircuit:
 
 @cache
 def _cx_count(n_ctrl: int, kind: str) -> int:
-    qc = transpile(_synthesis(n_ctrl, kind), basis_gates=_BASIS, optimization_level=1, seed_transpiler=0)
+    qc = transpile_to(_synthesis(n_ctrl, kind), _BASIS, 1)
     return int(qc.count_ops().get("cx", 0))
 
 
@@ -126,7 +127,7 @@ def _mcp_cx(n_qubits: int) -> int:
     """CX of Qiskit's ancilla-free multi-controlled phase on ``n_qubits`` (cx/rz/sx/x, level 1)."""
     qc = QuantumCircuit(n_qubits)
     qc.append(MCPhaseGate(0.7, n_qubits - 1), range(n_qubits))
-    return int(transpile(qc, basis_gates=_BASIS, optimization_level=1, seed_transpiler=0).count_ops().get("cx", 0))
+    return int(transpile_to(qc, _BASIS, 1).count_ops().get("cx", 0))
 
 
 def _mcp_options(n: int, clean: int, dirty: int) -> list[tuple[int, str, tuple[str, int] | None]]:

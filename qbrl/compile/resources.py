@@ -14,19 +14,27 @@ the gates of all the shots of a decision.
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from itertools import chain, compress
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 from qiskit import QuantumCircuit
 
+from .gates import GateList
 from .targets import transpile_to
 
-__all__ = ["Resources", "Profile", "count", "resources", "powers_depths"]
+__all__ = ["Resources", "Profile", "PowerSeries", "count", "resources", "powers_depths", "power_resources"]
 
 _FIELDS = ("size", "cx", "depth", "two_qubit_depth", "qubits")
+
+
+def _is_count(n: Any) -> bool:
+    """A non-negative integer (an int-valued number; not a bool)."""
+    return not isinstance(n, bool) and int(n) == n and n >= 0
 
 
 @dataclass(frozen=True)
@@ -43,14 +51,14 @@ class Resources:
     def __post_init__(self) -> None:
         ops = {}
         for name, n in dict(self.ops).items():
-            if isinstance(n, bool) or int(n) != n or n < 0:
+            if not _is_count(n):
                 raise ValueError(f"Resources: count of {name!r} must be a non-negative integer, got {n!r}")
             if n:
                 ops[str(name)] = int(n)
         object.__setattr__(self, "ops", MappingProxyType(dict(sorted(ops.items()))))
         for f in _FIELDS:
             v = getattr(self, f)
-            if isinstance(v, bool) or int(v) != v or v < 0:
+            if not _is_count(v):
                 raise ValueError(f"Resources: {f} must be a non-negative integer, got {v!r}")
             object.__setattr__(self, f, int(v))
         if sum(ops.values()) != self.size:
@@ -155,42 +163,17 @@ class Profile:
     @classmethod
     def of(cls, circuit: QuantumCircuit) -> Profile:
         """Profile of ``circuit`` as it is (no transpilation)."""
-        nq = circuit.num_qubits
-        w = nq + circuit.num_clbits
-        d = np.full((w, w), _NEG)
-        np.fill_diagonal(d, 0.0)
-        d2 = d.copy()
-        pend = [0] * w  # counted 1-wire operations not yet folded into d (runs of 1q gates)
-        ops: dict[str, int] = {}
-        touched: set[int] = set()
-        cx = 0
-        qidx = {q: i for i, q in enumerate(circuit.qubits)}
-        cidx = {c: nq + i for i, c in enumerate(circuit.clbits)}
-        for inst in circuit.data:
-            wires = [qidx[q] for q in inst.qubits] + [cidx[c] for c in inst.clbits]
-            counted = _is_op(inst)
-            if counted:
-                name = inst.operation.name
-                ops[name] = ops.get(name, 0) + 1
-                touched.update(qidx[q] for q in inst.qubits)
-            if len(wires) == 1:
-                pend[wires[0]] += int(counted)
-                continue
-            two = counted and len(inst.qubits) == 2
-            cx += int(two)
-            for j in wires:
-                if pend[j]:
-                    d[:, j] += pend[j]
-                    pend[j] = 0
-            col = d[:, wires].max(axis=1) + (1.0 if counted else 0.0)
-            col2 = d2[:, wires].max(axis=1) + (1.0 if two else 0.0)
-            for j in wires:
-                d[:, j] = col
-                d2[:, j] = col2
-        for j in range(w):
-            if pend[j]:
-                d[:, j] += pend[j]
-        return cls(MappingProxyType(dict(sorted(ops.items()))), cx, frozenset(touched), d, d2)
+        return cls.of_gates(GateList.of(circuit))
+
+    @classmethod
+    def of_gates(cls, gates: GateList) -> Profile:
+        """Profile of the circuit whose instructions are ``gates`` (see :class:`GateList`)."""
+        ops = Counter(compress(gates.names, gates.counted))
+        used = set(chain.from_iterable(compress(gates.wires, gates.counted)))
+        touched = frozenset(q for q in used if q < gates.num_qubits)  # wires past the qubits are clbits
+        cx = Counter(compress(gates.qubit_counts, gates.counted))[2]  # two-qubit operations
+        d, d2 = _depth_matrices(gates)
+        return cls(MappingProxyType(dict(sorted(ops.items()))), cx, touched, d, d2)
 
     def padded(self, wires: int) -> Profile:
         """The same circuit on ``wires`` wires (the extra ones idle), e.g. before measurement."""
@@ -224,6 +207,45 @@ class Profile:
                          _top(self.two_qubit_depth), len(self.touched))
 
 
+def _depth_matrices(gates: GateList) -> tuple[np.ndarray, np.ndarray]:
+    """The max-plus matrices ``(depth, two_qubit_depth)`` of :class:`Profile` for ``gates``.
+
+    ``level[j]`` holds, for every source wire ``i``, the largest count of operations on a path
+    from ``i``'s input to wire ``j`` so far (depth in the first half, two-qubit depth in the
+    second); an operation on several wires sets theirs to the largest of them plus its weight.
+    Runs of 1-wire operations are only counted (``pend``) and folded in at the wire's next
+    multi-wire operation, so the numpy work is per multi-wire operation.
+    """
+    w = gates.num_wires
+    level = np.full((w, 2 * w), _NEG)
+    diag = np.arange(w)
+    level[diag, diag] = level[diag, w + diag] = 0.0
+    weight = {(c, t): np.concatenate([np.full(w, float(c)), np.full(w, float(t))])
+              for c in (False, True) for t in (False, True)}
+    pend = [0] * w  # counted 1-wire operations not yet folded into level (runs of 1q gates)
+    for wires, counted, nq in zip(gates.wires, gates.counted, gates.qubit_counts):
+        if len(wires) == 1:
+            pend[wires[0]] += counted
+            continue
+        for j in wires:
+            if pend[j]:
+                level[j, :w] += pend[j]
+                pend[j] = 0
+        step = weight[counted, counted and nq == 2]
+        if len(wires) == 2:  # most multi-wire operations: a two-qubit gate or a measurement
+            a, b = wires
+            row = np.maximum(level[a], level[b])
+            row += step
+            level[a] = level[b] = row
+        else:
+            rows = list(wires)
+            level[rows] = level[rows].max(axis=0) + step
+    for j in range(w):
+        if pend[j]:
+            level[j, :w] += pend[j]
+    return level[:, :w].T.copy(), level[:, w:].T.copy()
+
+
 def _maxplus(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Max-plus matrix product ``C[i, j] = max_k a[i, k] + b[k, j]``."""
     return np.max(a[:, :, None] + b[None, :, :], axis=1)
@@ -233,22 +255,53 @@ def _top(m: np.ndarray) -> int:
     return max(0, int(np.max(m)))
 
 
-def powers_depths(start: Profile, step: Profile, end: Profile, k_max: int) -> list[tuple[int, int]]:
-    """``(depth, two_qubit_depth)`` of ``start · step^k · end`` for ``k = 0 .. k_max`` (exact).
-
-    Row vectors ``u_k = 0 ⊗ D_start ⊗ D_step^k`` are advanced one max-plus vector-matrix
-    product per ``k``: O(k_max · wires²), no circuit is built.
+class PowerSeries:
+    """Costs of ``start · step^k · end`` for every ``k`` from the three profiles (over the same
+    wires), exact: counts by :func:`power_resources`; depths by row vectors
+    ``u_k = 0 ⊗ D_start ⊗ D_step^k`` advanced one max-plus vector-matrix product per ``k`` and
+    kept, so asking for a larger ``k`` continues where the last one stopped (no circuit is built).
     """
-    out = []
-    u, u2 = start.depth.max(axis=0), start.two_qubit_depth.max(axis=0)
-    for k in range(k_max + 1):
-        if k:
-            u = np.max(u[:, None] + step.depth, axis=0)
-            u2 = np.max(u2[:, None] + step.two_qubit_depth, axis=0)
-        e = np.max(u[:, None] + end.depth, axis=0)
-        e2 = np.max(u2[:, None] + end.two_qubit_depth, axis=0)
-        out.append((max(0, int(e.max())), max(0, int(e2.max()))))
-    return out
+
+    def __init__(self, start: Profile, step: Profile, end: Profile) -> None:
+        self.start, self.step, self.end = start, step, end
+        self._u, self._u2 = start.depth.max(axis=0), start.two_qubit_depth.max(axis=0)
+        self._depths: list[tuple[int, int]] = []
+
+    def depths(self, k: int) -> tuple[int, int]:
+        """``(depth, two_qubit_depth)`` of ``start · step^k · end``."""
+        while len(self._depths) <= k:
+            if self._depths:
+                self._u = np.max(self._u[:, None] + self.step.depth, axis=0)
+                self._u2 = np.max(self._u2[:, None] + self.step.two_qubit_depth, axis=0)
+            e = np.max(self._u[:, None] + self.end.depth, axis=0)
+            e2 = np.max(self._u2[:, None] + self.end.two_qubit_depth, axis=0)
+            self._depths.append((max(0, int(e.max())), max(0, int(e2.max()))))
+        return self._depths[k]
+
+    def resources(self, k: int) -> Resources:
+        """:class:`Resources` of ``start · step^k · end``."""
+        return power_resources(self.start, self.step, self.end, k, self.depths(k))
+
+
+def powers_depths(start: Profile, step: Profile, end: Profile, k_max: int) -> list[tuple[int, int]]:
+    """``(depth, two_qubit_depth)`` of ``start · step^k · end`` for ``k = 0 .. k_max`` (exact;
+    O(k_max · wires²), see :class:`PowerSeries`)."""
+    series = PowerSeries(start, step, end)
+    return [series.depths(k) for k in range(k_max + 1)]
+
+
+def power_resources(start: Profile, step: Profile, end: Profile, k: int, depths: tuple[int, int]) -> Resources:
+    """:class:`Resources` of ``start · step^k · end`` (profiles over the same wires) whose
+    ``(depth, two_qubit_depth)`` are ``depths`` (from :class:`PowerSeries`): the counts add, the
+    step's ``k`` times; the step's qubits count only when it runs (``k > 0``)."""
+    ops = dict(start.ops)
+    for name, v in step.ops.items():
+        ops[name] = ops.get(name, 0) + k * v
+    for name, v in end.ops.items():
+        ops[name] = ops.get(name, 0) + v
+    touched = start.touched | end.touched | (step.touched if k else frozenset())
+    depth, depth2 = depths
+    return Resources(ops, sum(ops.values()), start.cx + k * step.cx + end.cx, depth, depth2, len(touched))
 
 
 def count(circuit: QuantumCircuit) -> Resources:

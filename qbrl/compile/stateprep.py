@@ -28,11 +28,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import networkx as nx
 import numpy as np
 from qiskit.circuit import ParameterVector, QuantumCircuit
 from qiskit.circuit.library import UCRYGate
 
+from ..guards import pruned_names
 from ..model import DynamicDecisionNetwork
 from .layout import Layout, width
 
@@ -56,12 +56,10 @@ ANGLE_TOL = 1e-12  # angles closer than this are treated as equal when removing 
 def pruned_variables(ddn: DynamicDecisionNetwork, targets: Sequence[str]) -> tuple[str, ...]:
     """``targets`` and their ancestors, actions excluded: slice-t states first (in
     ``ddn.states`` order), then the rest in topological order. This is also the qubit order."""
-    keep = set(targets)
     for t in targets:
         if t not in ddn.variables:
             raise KeyError(f"unknown variable {t!r}; known: {list(ddn.variables)}")
-        keep |= nx.ancestors(ddn.graph, t)
-    keep -= set(ddn.actions)
+    keep = set(pruned_names(ddn, targets))  # the one pruning rule (qbrl.guards)
     roots = tuple(s for s in ddn.states if s in keep)
     rest = tuple(n for n in ddn.topological_order if n in keep and n not in roots)
     return roots + rest

@@ -8,14 +8,19 @@ are reproducible.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from qiskit import QuantumCircuit, transpile
 from qiskit.circuit import Gate
+from qiskit.transpiler import generate_preset_pass_manager
 
-__all__ = ["DEFAULT_BASIS", "CompileTarget", "as_target", "generic_backend", "transpile_to", "inverse_in_basis", "SEED"]
+from .gates import GateList, InverseGates, inverts_gate_by_gate
+
+__all__ = ["DEFAULT_BASIS", "CompileTarget", "as_target", "generic_backend", "transpile_to", "inverse_in_basis",
+           "inverse_gates", "SEED"]
 
 DEFAULT_BASIS: tuple[str, ...] = ("cx", "rz", "sx", "x")
 SEED = 0
@@ -45,6 +50,9 @@ class CompileTarget:
         return CompileTarget(self.basis, None, f"basis {','.join(self.basis)}")
 
 
+_DEFAULT_TARGET = CompileTarget(DEFAULT_BASIS, None, "basis " + ",".join(DEFAULT_BASIS))
+
+
 def _backend_gates(backend: Any) -> tuple[str, ...]:
     tgt = backend.target
     names = []
@@ -60,25 +68,31 @@ def as_target(target: Any = None) -> CompileTarget:
     if isinstance(target, CompileTarget):
         return target
     if target is None:
-        return CompileTarget(DEFAULT_BASIS, None, "basis " + ",".join(DEFAULT_BASIS))
+        return _DEFAULT_TARGET
     if isinstance(target, str):
         raise TypeError(f"target {target!r}: give a list of basis gate names, e.g. {list(DEFAULT_BASIS)}, "
                         "or a BackendV2 (see qbrl.compile.generic_backend)")
     if isinstance(target, Sequence):
-        basis = tuple(str(g).strip() for g in target)
-        if not basis or any(not g for g in basis):
-            raise ValueError(f"basis gate list must name gates, got {list(target)!r}")
-        from qiskit.circuit.library import get_standard_gate_name_mapping
-
-        known = set(get_standard_gate_name_mapping()) | {"measure", "reset", "delay", "barrier"}
-        unknown = [g for g in basis if g not in known]
-        if unknown:
-            raise ValueError(f"unknown basis gate{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}: "
-                             f"use Qiskit's standard gate names, e.g. {','.join(DEFAULT_BASIS)} or cz,rz,sx,x")
+        basis = _basis_names(target)
         return CompileTarget(basis, None, "basis " + ",".join(basis))
     if hasattr(target, "target") and hasattr(target, "num_qubits"):
         return CompileTarget(_backend_gates(target), target, str(getattr(target, "name", "backend")))
     raise TypeError(f"cannot use {type(target).__name__} as a target: give None, basis gate names or a BackendV2")
+
+
+def _basis_names(target: Sequence) -> tuple[str, ...]:
+    """A list of basis gate names, checked: non-empty names of Qiskit's standard gates."""
+    basis = tuple(str(g).strip() for g in target)
+    if not basis or any(not g for g in basis):
+        raise ValueError(f"basis gate list must name gates, got {list(target)!r}")
+    from qiskit.circuit.library import get_standard_gate_name_mapping
+
+    known = set(get_standard_gate_name_mapping()) | {"measure", "reset", "delay", "barrier"}
+    unknown = [g for g in basis if g not in known]
+    if unknown:
+        raise ValueError(f"unknown basis gate{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}: "
+                         f"use Qiskit's standard gate names, e.g. {','.join(DEFAULT_BASIS)} or cz,rz,sx,x")
+    return basis
 
 
 def generic_backend(kind: str, num_qubits: int) -> Any:
@@ -105,19 +119,32 @@ def check_opt(opt: int) -> int:
     return int(opt)
 
 
+_THREAD = threading.local()  # pass managers are not shared between threads (their passes hold state)
+
+
+def _basis_pass_manager(basis: tuple[str, ...], opt: int) -> Any:
+    """The preset pass manager that ``transpile(basis_gates=basis, optimization_level=opt,
+    seed_transpiler=SEED)`` builds, built once per thread: the same circuits, without generating
+    the pass manager (milliseconds of plugin lookups) for every piece."""
+    cache = getattr(_THREAD, "pass_managers", None)
+    if cache is None:
+        cache = _THREAD.pass_managers = {}
+    if (basis, opt) not in cache:
+        cache[basis, opt] = generate_preset_pass_manager(opt, basis_gates=list(basis), seed_transpiler=SEED)
+    return cache[basis, opt]
+
+
 def transpile_to(circuit: QuantumCircuit, target: Any = None, opt: int = 1) -> QuantumCircuit:
     """Transpile ``circuit`` for ``target`` at optimisation level ``opt`` (seeded)."""
     t = as_target(target)
     opt = check_opt(opt)
     if t.backend is None:
-        return transpile(circuit, basis_gates=list(t.basis), optimization_level=opt, seed_transpiler=SEED)
+        out = _basis_pass_manager(t.basis, opt).run(circuit)
+        out.name = circuit.name  # as transpile() names its output
+        return out
     if circuit.num_qubits > t.backend.num_qubits:
         raise ValueError(f"circuit needs {circuit.num_qubits} qubits; backend {t.label!r} has {t.backend.num_qubits}")
     return transpile(circuit, backend=t.backend, optimization_level=opt, seed_transpiler=SEED)
-
-
-_SELF_INVERSE = frozenset({"cx", "cz", "ecr", "x", "y", "z", "h", "swap", "id", "measure_free", "ccx", "cy"})
-_NEGATE = frozenset({"rz", "rx", "ry", "p", "rzz", "rxx", "ryy", "crz", "crx", "cry", "cp"})
 
 
 def inverse_in_basis(circuit: QuantumCircuit, target: Any = None, opt: int = 1) -> QuantumCircuit:
@@ -127,55 +154,20 @@ def inverse_in_basis(circuit: QuantumCircuit, target: Any = None, opt: int = 1) 
     ``u(-θ, -λ, -φ)``, and ``sx`` becomes ``sxdg`` or, where the basis lacks ``sxdg``, the exact
     ``rz(π) sx rz(π)`` (global phase π/2), with adjacent ``rz`` on a qubit merged. So the inverse
     of a transpiled ``B`` costs no transpilation and has the same two-qubit gates. Circuits with
-    other gates fall back to transpiling ``circuit.inverse()``.
+    other gates fall back to transpiling ``circuit.inverse()``. :func:`inverse_gates` gives the
+    same inverse as a gate list, counted without building it.
     """
-    import math
+    inv = inverse_gates(circuit, target, opt)
+    return inv if isinstance(inv, QuantumCircuit) else inv.circuit()
 
-    from qiskit.circuit.library import RZGate
 
+def inverse_gates(circuit: QuantumCircuit, target: Any = None, opt: int = 1, *, gates: GateList | None = None
+                  ) -> InverseGates | QuantumCircuit:
+    """The inverse of :func:`inverse_in_basis` as :class:`~qbrl.compile.gates.InverseGates` (not
+    yet built), or, where ``circuit`` does not invert gate by gate, the transpiled inverse.
+    ``gates``: the circuit's :class:`~qbrl.compile.gates.GateList`, when already read."""
     t = as_target(target)
-    basis = set(t.basis)
-    names = {inst.operation.name for inst in circuit.data}
-    if names - _SELF_INVERSE - _NEGATE - {"u", "sx", "sxdg", "barrier"} or ("sx" in names and "sxdg" not in basis
-                                                                          and not {"rz", "sx"} <= basis):
+    gates = GateList.of(circuit) if gates is None else gates
+    if not inverts_gate_by_gate(set(gates.names), t.basis):
         return transpile_to(circuit.inverse(), t, opt)
-    out = QuantumCircuit(*circuit.qregs, *circuit.cregs, name=f"{circuit.name}_dg")
-    out.global_phase = -circuit.global_phase
-    pending_rz: dict[int, float] = {}  # qubit -> rz angle not yet emitted
-    qubits = out.qubits
-
-    def flush(q: int) -> None:
-        theta = pending_rz.pop(q, None)
-        if theta is None:
-            return
-        if isinstance(theta, float) and abs(theta / (2 * math.pi) - round(theta / (2 * math.pi))) < 1e-12:
-            # rz(2πn) = (-1)^n: a phase, no gate
-            out.global_phase -= theta / 2
-            return
-        out._append(RZGate(theta), (qubits[q],), ())
-
-    index = {q: i for i, q in enumerate(circuit.qubits)}
-    for inst in reversed(circuit.data):
-        op, qs = inst.operation, [index[q] for q in inst.qubits]
-        name = op.name
-        if name == "rz" and "rz" in basis:
-            angle = op.params[0]
-            angle = float(angle) if isinstance(angle, (int, float)) else angle  # Parameters stay symbolic
-            pending_rz[qs[0]] = pending_rz.get(qs[0], 0.0) - angle
-            continue
-        if name == "sx" and "sxdg" not in basis:  # sxdg = e^{iπ/2} rz(π) sx rz(π)
-            pending_rz[qs[0]] = pending_rz.get(qs[0], 0.0) + math.pi
-            flush(qs[0])
-            out._append(op, (qubits[qs[0]],), ())
-            pending_rz[qs[0]] = math.pi
-            out.global_phase += math.pi / 2
-            continue
-        for q in qs:
-            flush(q)
-        if name == "barrier":
-            out._append(op, tuple(qubits[q] for q in qs), ())
-        else:
-            out._append(op.inverse(), tuple(qubits[q] for q in qs), ())
-    for q in list(pending_rz):
-        flush(q)
-    return out
+    return InverseGates.of(circuit, t.basis, gates)

@@ -50,14 +50,16 @@ contains 0. ``executed`` says what the Aer agents ran: circuits, shots, simulati
 from __future__ import annotations
 
 import math
-from collections import defaultdict
-from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field, replace
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
-from .advantage_stats import mean_interval
+from ..quantum.registry import backend_names, schedule_names
+from .advantage_series import Series, series
+from .advantage_stats import law_row, law_sigma, mean_interval
+from .advantage_suites import QUICK_SUITE, SUITES, _cube, suite_problems
 from .summary import Estimate
 from .sweeps import Sweep, SweepConfig
 from .verdict import (
@@ -77,71 +79,13 @@ __all__ = ["AdvantageSettings", "QUICK", "FULL", "SUITES", "SCHEDULES", "REWARD_
            "advantage_sweep", "series", "row_of", "fit_law", "Series", "AER_BACKENDS", "CLASSICAL", "statistics",
            "verdict_summary", "correct_rewards", "held_out"]
 
+# the quantum schedules the map compares (its cost_ratio columns): a choice among the registered ones
 SCHEDULES = ("exponential", "warm", "optimal", "oracle")
+assert set(SCHEDULES) <= set(schedule_names()), f"unregistered schedules in {SCHEDULES}: see qbrl.quantum.registry"
 RATIO_KEYS = {"exponential": "exponential", "warm": "warm", "optimal": "optimal", "oracle": "ceiling"}
 REWARD_AGENTS = ("classical", "weighted", "proposal", "quantum")
-AER_BACKENDS = ("aer", "aer-mps")
-
-
-def _cube(bits: int, noise: float, mix: float) -> str:
-    return f"search:bits={bits},noise={noise},mix={mix}"
-
-
-SUITES: dict[str, tuple[str, ...]] = {
-    "bundled": ("tiger", "robot", "gridworld"),
-    # the √ law: more sensor bits at full mixing (diffuse beliefs, 2^K nearly equiprobable observations)
-    "size": tuple(_cube(k, 0.01, 1.0) for k in range(2, 12)),
-    # the same with a noisy sensor: where likelihood weighting is strong
-    "size-noisy": tuple(_cube(k, 0.1, 1.0) for k in (2, 4, 6, 8, 10)),
-    # the 6-bit sensor, beliefs more or less diffuse (mix=1.0 is in "size")
-    "mixing": tuple(_cube(6, 0.01, m) for m in (0.05, 0.2, 0.5, 0.8)),
-    # informativeness: a noisier sensor at partial mixing (noise=0.01 is in "mixing")
-    "noise": tuple(_cube(6, e, 0.5) for e in (0.0, 0.05, 0.15, 0.3)),
-    "ring": ("search:layout=ring,cells=16,bits=4,noise=0.05,mix=0.5",
-             "search:layout=ring,cells=64,bits=6,noise=0.05,mix=0.5"),
-    "random": ("random:states=4,obs=4,max_parents=2,obs_noise=0.05,mix=0.5,seed=1",
-               "random:states=5,obs=6,max_parents=2,obs_noise=0.05,mix=0.5,seed=2",
-               "random:states=5,obs=6,max_parents=2,obs_noise=0.4,mix=0.5,seed=2",
-               "random:states=6,obs=3,max_parents=2,obs_values=4,obs_concentration=0.1,seed=3"),
-    # built to be hard for the classical baselines (qbrl.problems.hard): static bits read by a noisy
-    # sensor, noisy parities of many bits, a needle with a rare hit; the last two of each are the largest
-    "hard": ("static:bits=6,read=3,noise=0.05", "static:bits=7,read=4,noise=0.02,actions=7",
-             "static:bits=6,read=5,noise=0.0,actions=6", "static:bits=7,read=5,noise=0.03,mix=0.01,actions=7",
-             "static:bits=8,read=6,noise=0.0,actions=4", "static:bits=8,read=6,noise=0.01,actions=4",
-             "parity:bits=6,obs=3,order=4,noise=0.05", "parity:bits=7,obs=4,order=5,noise=0.02,actions=3",
-             "parity:bits=7,obs=5,order=4,noise=0.0,seed=1", "parity:bits=8,obs=6,order=4,noise=0.0,seed=1",
-             "needle:bits=6,actions=8,detect=0.9,false_alarm=0.01,extra=2",
-             "needle:bits=7,actions=16,detect=0.9,false_alarm=0.01,extra=3",
-             "needle:bits=8,actions=32,detect=0.95,false_alarm=0.002"),
-    # flat Cassandra POMDPs with many states and observations (the file format of the benchmarks)
-    "sparse": ("sparse:states=30,observations=17,actions=3,seed=1",
-               "sparse:states=60,observations=21,actions=3,seed=2",
-               "sparse:states=100,observations=40,actions=3,successors=8,seed=3"),
-}
-QUICK_SUITE = ("tiger", _cube(3, 0.05, 1.0), _cube(5, 0.05, 1.0), _cube(4, 0.05, 0.3),
-               "random:states=4,obs=4,max_parents=2,obs_noise=0.05,mix=0.5,seed=1", "static:bits=4,read=3,noise=0.0,actions=4")
-
-
-def suite_problems(names: Iterable[str], *, quick: bool = False) -> tuple[str, ...]:
-    """The problems of the named suites (``all``: every suite; ``quick``: the CI suite); any other
-    name is a problem itself (a bundled name, a ``.pomdp`` path or a family spec)."""
-    out: list[str] = []
-    for n in names:
-        n = n.strip()
-        if not n:
-            continue
-        if n == "all":
-            picked = [p for s in SUITES.values() for p in s]
-        elif n == "quick":
-            picked = list(QUICK_SUITE)
-        elif n in SUITES:
-            picked = list(SUITES[n])
-        else:
-            picked = [n]
-        out.extend(p for p in picked if p not in out)
-    if not out:
-        out = list(QUICK_SUITE if quick else [p for s in SUITES.values() for p in s])
-    return tuple(out)
+AER_BACKENDS = backend_names("aer")  # the simulators of the Aer rows, as registered: ("aer", "aer-mps")
+MAP_BACKENDS = ("ideal", *AER_BACKENDS)  # what the map's quantum agents may run on
 
 
 @dataclass(frozen=True)
@@ -177,7 +121,7 @@ class AdvantageSettings:
                 raise ValueError(f"AdvantageSettings.{name} must be a positive int, got {v!r}")
         if not self.problems:
             raise ValueError("AdvantageSettings: give at least one problem")
-        if self.backend not in ("ideal", *AER_BACKENDS):
+        if self.backend not in MAP_BACKENDS:
             raise ValueError(f"AdvantageSettings.backend must be 'ideal' or one of {AER_BACKENDS}, got {self.backend!r}")
         if self.aer_backend not in AER_BACKENDS:
             raise ValueError(f"AdvantageSettings.aer_backend must be one of {AER_BACKENDS}, got {self.aer_backend!r}")
@@ -235,140 +179,97 @@ def advantage_sweep(s: AdvantageSettings, states: dict[str, int] | None = None) 
     return Sweep(tuple(cfgs), runs=s.runs, seed=s.seed)
 
 
-@dataclass(frozen=True, eq=False)
-class Series:
-    """The (runs, steps) matrices of one configuration's numeric step columns."""
-
-    columns: dict[str, np.ndarray] = field(repr=False)
-
-    def cut(self, runs: int, steps: int) -> Series:
-        return Series({k: v[:runs, :steps] for k, v in self.columns.items()})
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        return next(iter(self.columns.values())).shape
-
-    def per_run(self, name: str) -> np.ndarray:
-        return self.columns[name].sum(axis=1)
-
-    def queries_per_effective(self) -> np.ndarray:
-        """Per run: belief-update queries (trees and real updates) per effective sample."""
-        return self.per_effective("queries")
-
-    def per_effective(self, unit: str) -> np.ndarray:
-        """Per run: belief-update ``unit`` ("queries", "evaluations", "cx"; trees and real updates)
-        per effective sample."""
-        q = self.per_run(f"belief_{unit}") + self.per_run(f"update_{unit}")
-        e = self.per_run("belief_effective") + self.per_run("update_effective")
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return q / e
-
-    def exact_per_sample(self, samples: int) -> np.ndarray:
-        """Per run, for the exact filter: evaluations per update (trees and real updates) over l,
-        plus one lookup per sample drawn from the exact posterior: what l samples of it cost."""
-        ev = self.per_run("belief_evaluations") + self.per_run("update_evaluations")
-        n = self.per_run("belief_updates") + self.shape[1]  # tree updates, plus one real update per step
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return ev / n / samples + 1.0
-
-    def executed(self) -> dict:
-        """What the runs executed: circuits, shots and simulation seconds (the proof an Aer row ran)."""
-        return {"circuits": int(np.nansum(self.columns["executed_circuits"])),
-                "shots": int(np.nansum(self.columns["executed_shots"])),
-                "simulation_s": float(np.nansum(self.columns["simulation_s"]))}
-
-    def final_reward(self) -> np.ndarray:
-        return self.columns["cumulative_reward"][:, -1]
-
-
-_NUMERIC = ("cumulative_reward", "belief_queries", "update_queries", "belief_effective", "update_effective",
-            "belief_accepted", "update_accepted", "c_l_exact", "q_l_exact", "belief_evaluations",
-            "update_evaluations", "belief_cx", "update_cx", "belief_updates", "executed_circuits",
-            "executed_shots", "simulation_s")
-
-
-def series(rows: Sequence[dict]) -> dict[str, Series]:
-    """``{config_hash: Series}`` from sweep rows (ordered by run, then t)."""
-    by: dict[str, list[dict]] = defaultdict(list)
-    for r in rows:
-        by[r["config_hash"]].append(r)
-    out = {}
-    for h, rs in by.items():
-        rs.sort(key=lambda r: (int(r["run"]), int(r["t"])))
-        runs = len({int(r["run"]) for r in rs})
-        steps = len(rs) // runs
-        cols = {}
-        for c in _NUMERIC:
-            vals = [float(r[c]) if r.get(c) not in (None, "", "None") else math.nan for r in rs]
-            cols[c] = np.array(vals).reshape(runs, steps)
-        out[h] = Series(cols)
-    return out
-
-
 def _ratio(ref: Series, mine: Series) -> Estimate:
     return _est(ref.queries_per_effective() / mine.queries_per_effective())
+
+
+def _row_series(s: AdvantageSettings, problem: str, data: dict[str, Series], *, info: dict,
+                aer: bool) -> tuple[dict, dict[str, tuple[Series, Series]]]:
+    """The row's series by ``(protocol, agent, schedule)`` and, for an Aer row, the ideal
+    (reference, quantum) pairs cut to its runs and steps; the Aer quantum series replace the
+    ideal ones, the classical partners are the ideal series cut alike."""
+    ideal = {k: data[c.hash()] for k, c in configs_of(s, problem, states=info["states"]).items()}
+    if not aer:
+        return ideal, {}
+    mine = {k: data[c.hash()] for k, c in configs_of(s, problem, aer=True).items()}
+    get = {k: v.cut(s.aer_runs, s.aer_steps) for k, v in ideal.items()}
+    q_cut = get[("samples", "quantum", "exponential")]
+    same = {"exponential": (get[("samples", "classical", "")], q_cut),
+            "weighted": (get[("samples", "weighted", "")], q_cut)}
+    get.update(mine)
+    return get, same
+
+
+def _cost_ratios(get: dict, cl: Series, *, aer: bool) -> dict[str, Estimate | None]:
+    """The classical agent's queries per sample over each schedule's quantum agent's (an Aer row:
+    the exponential schedule only)."""
+    ratios = {}
+    for sch in SCHEDULES:
+        key = ("samples", "quantum", sch)
+        ratios[sch] = _ratio(cl, get[key]) if key in get and (not aer or sch == "exponential") else None
+    return ratios
+
+
+def _optional(f: Callable[[Estimate], float | None], e: Estimate | None) -> float | None:
+    return f(e) if e is not None else None
+
+
+def _final_rewards(get: dict) -> dict[str, np.ndarray]:
+    """Per run, the final cumulative reward of each of :data:`REWARD_AGENTS` under the budget protocol."""
+    return {a: get[("budget", a, "exponential" if a == "quantum" else "")].final_reward() for a in REWARD_AGENTS}
+
+
+def _reward_differences(rewards: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Paired per-run differences of final rewards: each sampler less the classical one, and the
+    quantum agent less the weighting and proposal agents."""
+    raw = {f"{a}-classical": rewards[a] - rewards["classical"] for a in ("weighted", "proposal", "quantum")}
+    raw["quantum-weighted"] = rewards["quantum"] - rewards["weighted"]
+    raw["quantum-proposal"] = rewards["quantum"] - rewards["proposal"]
+    return raw
+
+
+def _mean(x: np.ndarray) -> float | None:
+    return _num(_est(x))
 
 
 def row_of(s: AdvantageSettings, problem: str, data: dict[str, Series], *, info: dict,
            aer: bool = False) -> dict:
     """One row of the map (see the module docstring); ``info`` holds the problem's sizes."""
-    ideal = configs_of(s, problem, states=info["states"])
-    get = {k: data[c.hash()] for k, c in ideal.items()}
-    same: dict = {}
-    if aer:
-        mine = {k: data[c.hash()] for k, c in configs_of(s, problem, aer=True).items()}
-        runs, steps = s.aer_runs, s.aer_steps
-        get = {k: v.cut(runs, steps) for k, v in get.items()}
-        cl_cut, q_cut = get[("samples", "classical", "")], get[("samples", "quantum", "exponential")]
-        we_cut = get[("samples", "weighted", "")]
-        same = {"exponential": (cl_cut, q_cut), "weighted": (we_cut, q_cut)}
-        get.update(mine)
-    runs, steps = get[("samples", "classical", "")].shape
-    cl = get[("samples", "classical", "")]
-    ratios = {}
-    for sch in SCHEDULES:
-        key = ("samples", "quantum", sch)
-        ratios[sch] = _ratio(cl, get[key]) if key in get and (not aer or sch == "exponential") else None
+    get, same = _row_series(s, problem, data, info=info, aer=aer)
+    cl, we, pr = (get[("samples", agent, "")] for agent in ("classical", "weighted", "proposal"))
     qexp = get[("samples", "quantum", "exponential")]
-    weighted = _ratio(get[("samples", "weighted", "")], qexp)
-    c = cl.per_run("c_l_exact")
-    q = cl.per_run("q_l_exact")
-    cq = _est(c / q)
-    rewards = {}
-    for agent in REWARD_AGENTS:
-        key = ("budget", agent, "exponential" if agent == "quantum" else "")
-        rewards[agent] = get[key].final_reward()
-    raw = {f"{a}-classical": rewards[a] - rewards["classical"] for a in ("weighted", "proposal", "quantum")}
-    raw["quantum-weighted"] = rewards["quantum"] - rewards["weighted"]
-    raw["quantum-proposal"] = rewards["quantum"] - rewards["proposal"]
-    diffs = {k: _est(v) for k, v in raw.items()}
+    runs, steps = cl.shape
+    ratios = _cost_ratios(get, cl, aer=aer)
+    weighted, proposal = _ratio(we, qexp), _ratio(pr, qexp)
+    c, q = cl.per_run("c_l_exact"), cl.per_run("q_l_exact")
     ratio_c = float(np.sum(c) / np.sum(q))
-    proposal = _ratio(get[("samples", "proposal", "")], qexp)
-    verdict_part = verdict_of(s.samples, get, qexp)
+    rewards = _final_rewards(get)
+    raw = _reward_differences(rewards)
     return {
         "problem": problem, "states": info["states"], "observations": info["observations"],
         "actions": info["actions"], "qubits": info["qubits"],
         "backend": "aer" if aer or s.backend in AER_BACKENDS else s.backend,
         "simulator": s.aer_backend if aer else s.backend, "runs": int(runs), "steps": int(steps),
         "samples": s.samples, "horizon": s.horizon,
-        "cost_ratio": {RATIO_KEYS[k]: (_num(v) if v is not None else None) for k, v in ratios.items()},
-        "cost_ratio_sem": {RATIO_KEYS[k]: (_sem(v) if v is not None else None) for k, v in ratios.items()},
+        "cost_ratio": {RATIO_KEYS[k]: _optional(_num, v) for k, v in ratios.items()},
+        "cost_ratio_sem": {RATIO_KEYS[k]: _optional(_sem, v) for k, v in ratios.items()},
         "weighted_ratio": _num(weighted), "weighted_ratio_sem": _sem(weighted),
         "proposal_ratio": _num(proposal), "proposal_ratio_sem": _sem(proposal),
-        **verdict_part,
-        "c_l_over_q_l": ratio_c, "c_l_over_q_l_sem": _sem(cq), "omega_eff": ratio_c ** 2,
-        "queries_per_sample": {
-            "classical": _num(_est(cl.queries_per_effective())),
-            "weighted": _num(_est(get[("samples", "weighted", "")].queries_per_effective())),
-            "proposal": _num(_est(get[("samples", "proposal", "")].queries_per_effective())),
-            "quantum": _num(_est(qexp.queries_per_effective())),
-        },
-        "reward": {a: {"mean": _num(_est(v)), "sem": _sem(_est(v))} for a, v in rewards.items()},
-        **({"ideal_same_runs": _same_runs(same, {"exponential": (cl, qexp), "weighted": (get[("samples", "weighted", "")], qexp)}),
-            "executed": {"quantum_samples": qexp.executed(),
-                         "quantum_budget": get[("budget", "quantum", "exponential")].executed()}} if aer else {}),
-        "reward_difference": {k: _difference(raw[k], v) for k, v in diffs.items()},
+        **verdict_of(s.samples, get, qexp),
+        "c_l_over_q_l": ratio_c, "c_l_over_q_l_sem": _sem(_est(c / q)), "omega_eff": ratio_c ** 2,
+        "queries_per_sample": {name: _mean(x.queries_per_effective()) for name, x in
+                               (("classical", cl), ("weighted", we), ("proposal", pr), ("quantum", qexp))},
+        "reward": {a: {"mean": _mean(v), "sem": _sem(_est(v))} for a, v in rewards.items()},
+        **(_aer_columns(get, same, {"exponential": (cl, qexp), "weighted": (we, qexp)}) if aer else {}),
+        "reward_difference": {k: _difference(v, _est(v)) for k, v in raw.items()},
     }
+
+
+def _aer_columns(get: dict, ideal: dict[str, tuple[Series, Series]], aer: dict[str, tuple[Series, Series]]) -> dict:
+    """An Aer row's ``ideal_same_runs`` (:func:`_same_runs`) and ``executed`` (what its quantum agents ran)."""
+    return {"ideal_same_runs": _same_runs(ideal, aer),
+            "executed": {"quantum_samples": get[("samples", "quantum", "exponential")].executed(),
+                         "quantum_budget": get[("budget", "quantum", "exponential")].executed()}}
 
 
 def _same_runs(ideal: dict[str, tuple[Series, Series]], aer: dict[str, tuple[Series, Series]]) -> dict:
@@ -398,7 +299,7 @@ def fit_law(rows: Sequence[dict], *, schedule: str = "exponential") -> dict:
     s.e.m. get the median relative error of the others.
     """
     pts = [(r["omega_eff"], r["cost_ratio"][schedule], r["cost_ratio_sem"][schedule]) for r in rows
-           if r["backend"] == "ideal" and r["cost_ratio"].get(schedule) and r["omega_eff"] > 1.0]
+           if law_row(r, schedule)]
     out = {"schedule": schedule, "x": "omega_eff = (c_l/q_l)^2", "points": len(pts), "slope": None,
            "slope_sem": None, "intercept": None, "intercept_sem": None, "chi2_dof": None,
            "overhead": None, "overhead_sem": None, "half_chi2_dof": None}
@@ -406,10 +307,7 @@ def fit_law(rows: Sequence[dict], *, schedule: str = "exponential") -> dict:
         return out
     x = np.log([p[0] for p in pts])
     y = np.log([p[1] for p in pts])
-    rel = np.array([p[2] / p[1] if p[2] else np.nan for p in pts])
-    fill = np.nanmedian(rel) if np.any(np.isfinite(rel)) else 0.1
-    sig = np.where(np.isfinite(rel) & (rel > 0), rel, fill)
-    sig = np.maximum(sig, 1e-3)
+    sig = law_sigma([p[1] for p in pts], [p[2] for p in pts])
     w = 1.0 / sig**2
     X = np.stack([np.ones_like(x), x], axis=1)
     cov = np.linalg.inv(X.T @ (w[:, None] * X))

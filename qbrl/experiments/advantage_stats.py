@@ -79,23 +79,32 @@ def _in(p: str, exclude) -> bool:
     return exclude(p) if callable(exclude) else p in exclude
 
 
+def law_row(row: dict, schedule: str) -> bool:
+    """Whether the law fits ``row``: an ideal row with a cost ratio for ``schedule`` and omega_eff > 1."""
+    return row["backend"] == "ideal" and bool(row["cost_ratio"].get(schedule)) and row["omega_eff"] > 1.0
+
+
+def law_sigma(ratios: Sequence[float], sems: Sequence[float | None]) -> np.ndarray:
+    """The law's sigma of each point: the ratio's relative s.e.m.; points without one get the
+    median of the others (else 0.1); floor 1e-3."""
+    rel = np.array([e / r if e else np.nan for r, e in zip(ratios, sems)], dtype=float)
+    fill = np.nanmedian(rel) if np.any(np.isfinite(rel)) else 0.1
+    return np.maximum(np.where(np.isfinite(rel) & (rel > 0), rel, fill), 1e-3)
+
+
 def law_points(rows: Sequence[dict], *, schedule: str = "exponential",
                exclude: Iterable[str] | Callable[[str], bool] = ()) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
     """``(names, x, y, sigma)`` of the law: the ideal rows with a ratio and omega_eff > 1 (less
     the problems in ``exclude``, a set of names or a predicate); x = log omega_eff, y = log ratio,
     sigma = relative s.e.m. (rows without one: the median of the others, else 0.1; floor 1e-3),
-    exactly as :func:`~qbrl.experiments.advantage.fit_law`."""
+    exactly as :func:`~qbrl.experiments.advantage.fit_law` (:func:`law_row`, :func:`law_sigma`)."""
     ex = exclude if callable(exclude) else set(exclude)
     pts = [(r["problem"], r["omega_eff"], r["cost_ratio"][schedule], r["cost_ratio_sem"].get(schedule))
-           for r in rows if r["backend"] == "ideal" and r["cost_ratio"].get(schedule) and r["omega_eff"] > 1.0
-           and not _in(r["problem"], ex)]
+           for r in rows if law_row(r, schedule) and not _in(r["problem"], ex)]
     names = [p[0] for p in pts]
     x = np.log(np.array([p[1] for p in pts], dtype=float))
     y = np.log(np.array([p[2] for p in pts], dtype=float))
-    rel = np.array([p[3] / p[2] if p[3] else np.nan for p in pts], dtype=float)
-    fill = np.nanmedian(rel) if np.any(np.isfinite(rel)) else 0.1
-    sig = np.maximum(np.where(np.isfinite(rel) & (rel > 0), rel, fill), 1e-3)
-    return names, x, y, sig
+    return names, x, y, law_sigma([p[2] for p in pts], [p[3] for p in pts])
 
 
 def law_fit(rows: Sequence[dict], *, schedule: str = "exponential", exclude=(), slope: float | None = None) -> dict:

@@ -79,12 +79,11 @@ class Agent:
             return self.planner, None
         pilot = self.pilot.plan(belief)
         ratio = pilot.c_l_exact / pilot.q_l_exact if pilot.q_l_exact else 1.0
-        samples = dict(self.planner.samples)
-        samples["belief"] = max(1, round(self.base_samples * ratio))
         p = self.planner
         planner = LookaheadPlanner(
-            p.ddn, p.horizon, discount=p.discount, reward=p.reward, observation=p.observation,
-            belief=p.belief, samples=samples, max_queries=p.max_queries,
+            p.ddn, p.horizon, discount=p.discount, reward=p.reward_estimator, observation=p.observation_estimator,
+            belief=p.estimator, samples=max(1, round(self.base_samples * ratio)), max_queries=p.max_queries,
+            max_tree_size=p.max_tree_size,
         )
         return planner, ratio
 
@@ -143,15 +142,50 @@ def make_agent(
         raise ValueError(f"unknown agent {kind!r}; choose from {AGENT_KINDS}")
     tree = {} if max_tree_size is None else {"max_tree_size": max_tree_size}
     if kind == "exact":
-        planner = LookaheadPlanner(ddn, horizon, discount=discount, **tree)
-        return Agent(name or "exact", kind, planner)
+        return Agent(name or "exact", kind, LookaheadPlanner(ddn, horizon, discount=discount, **tree))
+    common = dict(discount=discount, max_queries=max_queries, **tree,
+                  **_estimators(kind, samples, reward_samples, observation_samples, observation))
+    if budget is not None and kind in NO_BUDGET:
+        raise ValueError(NO_BUDGET[kind])
+    if kind == "emulated":
+        planner = LookaheadPlanner.from_names(ddn, horizon, belief="classical", **common)
+        pilot = LookaheadPlanner(ddn, horizon, discount=discount, **tree)
+        return Agent(name or "emulated", kind, planner, base_samples=int(samples), pilot=pilot)
+    extra = ({"backend": backend, "schedule": schedule, "threads": threads, "memory_limit": memory_limit}
+             if kind == "quantum" else {})
+    planner = LookaheadPlanner.from_names(ddn, horizon, belief="exact" if kind == "filter" else kind, budget=budget,
+                                          **common, **extra)
+    return Agent(name or kind, kind, planner)
+
+
+NO_BUDGET = {  # agents that take no query budget, and why
+    "emulated": "the emulated agent gets round(l · c_l/q_l) samples; it takes no query budget",
+    "filter": "the filter agent updates beliefs exactly; it takes no query budget",
+}
+
+
+def _estimators(kind: str, samples: Any, reward_samples: Any, observation_samples: Any,
+                observation: str | None) -> dict:
+    """The estimator names and sample counts of a sampling agent: n and m default to l, and 0
+    makes that estimator exact."""
     n = samples if reward_samples is None else reward_samples
     m = samples if observation_samples is None else observation_samples
     for what, v in (("samples", samples), ("reward_samples", n), ("observation_samples", m)):
-        if isinstance(v, bool) or int(v) != v or v < 0 or (what == "samples" and v < 1):
-            raise ValueError(f"{what} must be a {'positive' if what == 'samples' else 'non-negative'} int, got {v!r}")
+        _check_count(what, v, least=1 if what == "samples" else 0)
+    observation = _observation(kind, observation, m)
+    counts = {"reward": n or None, "observation": m if observation == "direct" else None, "belief": samples}
+    return {"reward": "direct" if n else "exact", "observation": observation, "samples": counts}
+
+
+def _check_count(what: str, v: Any, *, least: int) -> None:
+    if isinstance(v, bool) or int(v) != v or v < least:
+        raise ValueError(f"{what} must be a {'positive' if least else 'non-negative'} int, got {v!r}")
+
+
+def _observation(kind: str, observation: str | None, m: int) -> str:
+    """The observation estimator's name: direct with m samples, exact when m = 0, unless given."""
     if observation is None:
-        observation = "direct" if m else "exact"
+        return "direct" if m else "exact"
     if observation not in ("direct", "exact", "shots"):
         raise ValueError(f"observation must be 'direct', 'exact' or 'shots', got {observation!r}")
     if observation == "shots" and kind not in ("classical", "quantum"):
@@ -159,33 +193,10 @@ def make_agent(
                          "agent has none (use a classical or quantum agent)")
     if observation == "direct" and not m:
         raise ValueError("observation='direct' needs observation_samples >= 1")
-    counts = {"reward": n or None, "observation": m if observation == "direct" else None, "belief": samples}
-    common = dict(discount=discount, reward="direct" if n else "exact",
-                  observation=observation, samples=counts, max_queries=max_queries, **tree)
-    if kind == "emulated":
-        if budget is not None:
-            raise ValueError("the emulated agent gets round(l · c_l/q_l) samples; it takes no query budget")
-        planner = LookaheadPlanner(ddn, horizon, belief="classical", **common)
-        pilot = LookaheadPlanner(ddn, horizon, discount=discount, **tree)
-        return Agent(name or "emulated", kind, planner, base_samples=int(samples), pilot=pilot)
-    if kind == "filter" and budget is not None:
-        raise ValueError("the filter agent updates beliefs exactly; it takes no query budget")
-    belief = "exact" if kind == "filter" else kind
-    extra = ({"backend": backend, "schedule": schedule, "threads": threads, "memory_limit": memory_limit}
-             if kind == "quantum" else {})
-    planner = LookaheadPlanner(ddn, horizon, belief=belief, budget=budget, **common, **extra)
-    return Agent(name or kind, kind, planner)
+    return observation
 
 
-def protocol_agents(
-    protocol: str, kinds: Sequence[str], ddn: DynamicDecisionNetwork, *, budget: int | None = None,
-    **kwargs: Any,
-) -> list[Agent]:
-    """The agents of ``kinds`` configured for ``protocol`` (see the module docstring).
-
-    Under ``budget`` the per-update budget is ``budget`` if given, else ``"auto"``; exact agents
-    spend no queries and take none.
-    """
+def _check_protocol(protocol: str, kinds: Sequence[str], budget: Any) -> list[str]:
     if protocol not in PROTOCOLS:
         raise ValueError(f"unknown protocol {protocol!r}; choose from {PROTOCOLS}")
     kinds = list(kinds)
@@ -198,14 +209,28 @@ def protocol_agents(
         raise ValueError(f"agents listed twice: {kinds}")
     if budget is not None and protocol != "budget":
         raise ValueError(f"--budget applies to the budget protocol, not {protocol!r}")
+    return kinds
+
+
+def protocol_agents(
+    protocol: str, kinds: Sequence[str], ddn: DynamicDecisionNetwork, *, budget: int | None = None,
+    **kwargs: Any,
+) -> list[Agent]:
+    """The agents of ``kinds`` configured for ``protocol`` (see the module docstring).
+
+    Under ``budget`` the per-update budget is ``budget`` if given, else ``"auto"``; exact agents
+    spend no queries and take none.
+    """
+    kinds = _check_protocol(protocol, kinds, budget)
     agents = []
     for k in kinds:
         if protocol == "emulated" and k == "quantum":
             k = "emulated"
         if protocol == "budget" and k == "emulated":
             raise ValueError("the emulated agent belongs to the samples/emulated protocols, not budget")
-        b = (budget if budget is not None else "auto") if protocol == "budget" and k not in ("exact", "filter") else None
-        agents.append(make_agent(k, ddn, budget=b, **kwargs))
+        spends = protocol == "budget" and k not in ("exact", "filter")
+        agents.append(make_agent(k, ddn, budget=(budget if budget is not None else "auto") if spends else None,
+                                 **kwargs))
     names = [a.name for a in agents]
     if len(set(names)) != len(names):
         raise ValueError(f"agents collide under protocol {protocol!r}: {names}")

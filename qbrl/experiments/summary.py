@@ -85,30 +85,35 @@ def _ideal(ep: Episode) -> float:
     return c / q if q else float("nan")
 
 
+def _paired_ratios(eps: Sequence[Episode], ref: Sequence[Episode] | None) -> list[float]:
+    """Per run that ``ref`` also has: its queries per effective sample over this agent's."""
+    if ref is None:
+        return []
+    by_run = {e.run: e for e in ref}
+    ratios: list[float] = []
+    for e in eps:
+        if e.run in by_run:
+            mine, theirs = _per_accepted(e), _per_accepted(by_run[e.run])
+            ratios.append(theirs / mine if mine and math.isfinite(mine) else float("nan"))
+    return ratios
+
+
+def _summary(name: str, eps: Sequence[Episode], ref: Sequence[Episode] | None) -> AgentSummary:
+    return AgentSummary(
+        agent=name, kind=eps[0].kind, runs=len(eps),
+        reward=Estimate.of([e.total_reward for e in eps]),
+        belief_queries=Estimate.of([e.belief_stats.queries for e in eps]),
+        queries=Estimate.of([e.queries for e in eps]),
+        accepted=Estimate.of([e.belief_stats.accepted for e in eps]),
+        cost_ratio=Estimate.of(_paired_ratios(eps, ref)),
+        ideal_ratio=Estimate.of([_ideal(e) for e in eps]),
+    )
+
+
 def summarize(results: Mapping[str, Sequence[Episode]], *, reference: str | None = "classical") -> list[AgentSummary]:
     """One :class:`AgentSummary` per agent; the cost ratio is against ``reference`` if present."""
     ref = results.get(reference) if reference is not None else None
-    out = []
-    for name, eps in results.items():
-        if not eps:
-            continue
-        ratios: list[float] = []
-        if ref is not None:
-            by_run = {e.run: e for e in ref}
-            for e in eps:
-                if e.run in by_run:
-                    mine, theirs = _per_accepted(e), _per_accepted(by_run[e.run])
-                    ratios.append(theirs / mine if mine and math.isfinite(mine) else float("nan"))
-        out.append(AgentSummary(
-            agent=name, kind=eps[0].kind, runs=len(eps),
-            reward=Estimate.of([e.total_reward for e in eps]),
-            belief_queries=Estimate.of([e.belief_stats.queries for e in eps]),
-            queries=Estimate.of([e.queries for e in eps]),
-            accepted=Estimate.of([e.belief_stats.accepted for e in eps]),
-            cost_ratio=Estimate.of(ratios),
-            ideal_ratio=Estimate.of([_ideal(e) for e in eps]),
-        ))
-    return out
+    return [_summary(name, eps, ref) for name, eps in results.items() if eps]
 
 
 STEP_COLUMNS = (

@@ -6,7 +6,7 @@ One protocol (:class:`BeliefEstimator`) and its implementations: :class:`ExactBe
 are noisy; vectorised likewise), :class:`ProposalParticles` (the evidence-aware particle update)
 and :class:`QuantumRejection` (an executor and a schedule of
 :mod:`qbrl.quantum`); a batch's result is a :class:`BeliefBatch`. The classical sampling kernels
-live in :mod:`qbrl.planning.kernels`. :func:`belief_updates` is the older functional form.
+live in :mod:`qbrl.planning.kernels`. :func:`qbrl.planning.make_belief_estimator` turns a name into one.
 Re-exported by :mod:`qbrl.planning.estimators`.
 """
 
@@ -28,8 +28,7 @@ from .tables import DenseTables, RowSampler
 
 __all__ = ["BeliefBatch", "BeliefEstimator", "ExactBelief", "ClassicalRejection", "WeightedParticles",
            "ProposalParticles",
-           "QuantumRejection",
-           "make_belief_estimator", "belief_updates"]
+           "QuantumRejection"]
 
 @dataclass(frozen=True, eq=False)
 class BeliefBatch:
@@ -54,6 +53,7 @@ class BeliefBatch:
     method: str = "exact"
     ess: np.ndarray | None = None
     evaluations: np.ndarray | None = None
+    sampled: bool = True  # False: exact updates (no queries; their stats are exact ones)
 
     @property
     def effective(self) -> np.ndarray:
@@ -63,7 +63,7 @@ class BeliefBatch:
     @property
     def stats(self) -> SamplingStats:
         ev = 0 if self.evaluations is None else int(np.sum(self.evaluations))
-        if self.method == "exact":
+        if not self.sampled:
             return SamplingStats.exact(evaluations=ev, wall_s=self.wall_s)
         if self.parts:
             return SamplingStats.total(self.parts)
@@ -84,11 +84,16 @@ class BeliefEstimator(Protocol):
     gen, max_queries, states)`` returns a :class:`BeliefBatch` for the queries
     ``(node[i], action[i], observation[i])``: stop at ``accepted`` acceptances, or spend exactly
     ``budgets[i]`` queries. ``name`` is what records and reports call it; ``sampled`` whether it
-    spends queries; ``describe()`` its settings as plain data.
+    spends queries; ``draws_states`` whether it draws joint states from the batch's beliefs (the
+    planner then shares one :class:`~qbrl.planning.tables.RowSampler` per depth with it);
+    ``rejection`` whether it is rejection sampling, whose shots estimate P(o | b, a)
+    (``observation="shots"``); ``describe()`` its settings as plain data.
     """
 
     name: str
     sampled: bool
+    draws_states: bool
+    rejection: bool
 
     def updates(self, ddn: DynamicDecisionNetwork, tables: DenseTables | None, beliefs: np.ndarray,
                 node: np.ndarray, action: np.ndarray, observation: np.ndarray, *, accepted: int | None,
@@ -98,9 +103,9 @@ class BeliefEstimator(Protocol):
     def describe(self) -> dict: ...
 
 
-def _empty(ddn: DynamicDecisionNetwork, method: str) -> BeliefBatch:
+def _empty(ddn: DynamicDecisionNetwork, method: str, sampled: bool = True) -> BeliefBatch:
     zeros = np.zeros(0, dtype=np.int64)
-    return BeliefBatch(np.empty((0, ddn.n_states)), zeros, zeros, (), None, 0.0, method)
+    return BeliefBatch(np.empty((0, ddn.n_states)), zeros, zeros, (), None, 0.0, method, sampled=sampled)
 
 
 def _batch(beliefs, node, counts, spent, parts, gates, t0, method, evaluations=None) -> BeliefBatch:
@@ -139,11 +144,13 @@ class ExactBelief:
 
     name = "exact"
     sampled = False
+    draws_states = False
+    rejection = False
 
     def updates(self, ddn, tables, beliefs, node, action, observation, *, accepted=None, budgets=None,
                 p_estimates=None, gen=None, max_queries=None, states=None) -> BeliefBatch:
         if node.size == 0:
-            return _empty(ddn, self.name)
+            return _empty(ddn, self.name, sampled=False)
         return _exact_updates(ddn, tables, beliefs, node, action, observation)
 
     def describe(self) -> dict:
@@ -156,6 +163,8 @@ class ClassicalRejection:
 
     name = "classical"
     sampled = True
+    draws_states = True
+    rejection = True
 
     def updates(self, ddn, tables, beliefs, node, action, observation, *, accepted=None, budgets=None,
                 p_estimates=None, gen=None, max_queries=10**7, states=None) -> BeliefBatch:
@@ -185,6 +194,8 @@ class _Particles:
 
     name = ""
     sampled = True
+    draws_states = True
+    rejection = False
 
     def updates(self, ddn, tables, beliefs, node, action, observation, *, accepted=None, budgets=None,
                 p_estimates=None, gen=None, max_queries=10**7, states=None) -> BeliefBatch:
@@ -253,7 +264,9 @@ class ProposalParticles(_Particles):
 
 @dataclass(frozen=True, eq=False)
 class QuantumRejection:
-    """Quantum rejection sampling with an executor (:mod:`qbrl.quantum.backends`) and a schedule.
+    """Quantum rejection sampling with an executor (:mod:`qbrl.quantum.backends`) and a schedule
+    (:mod:`qbrl.quantum.schedules`), both objects: ``QuantumRejection(executor, schedule)``, or
+    :meth:`from_names` for names.
 
     All queries of a batch go to one :func:`qbrl.quantum.sample_many` call (one batched set of
     rounds), each with its P̂(o | b, a) for the cost-optimal schedule. ``gates`` of the batch are
@@ -264,15 +277,28 @@ class QuantumRejection:
     schedule: Any
     name = "quantum"
     sampled = True
+    draws_states = False
+    rejection = True
+
+    def __post_init__(self) -> None:
+        from ..quantum.registry import QuantumSampler
+
+        try:
+            sampler = QuantumSampler(self.executor, self.schedule)
+        except TypeError as exc:
+            raise TypeError(f"QuantumRejection takes an executor and a schedule object; for names use "
+                            f"QuantumRejection.from_names(backend, schedule) ({exc})") from None
+        object.__setattr__(self, "sampler", sampler)
 
     @classmethod
     def from_names(cls, backend: Any = "aer", schedule: Any = "exponential", *, threads: int | None = None,
                    target: Any = None, opt: int = 1, memory_limit: Any = None) -> QuantumRejection:
         """Resolve a backend name (or sampler) and a schedule name (or int k) once."""
-        from ..quantum import make_executor, make_schedule
+        from ..quantum.registry import QuantumSampler
 
-        return cls(make_executor(backend, target=target, opt=opt, threads=threads, memory_limit=memory_limit),
-                   make_schedule(schedule))
+        s = QuantumSampler.from_names(backend, schedule, target=target, opt=opt, threads=threads,
+                                      memory_limit=memory_limit)
+        return cls(s.executor, s.schedule)
 
     def updates(self, ddn, tables, beliefs, node, action, observation, *, accepted=None, budgets=None,
                 p_estimates=None, gen=None, max_queries=10**7, states=None) -> BeliefBatch:
@@ -289,7 +315,7 @@ class QuantumRejection:
                         p_estimate=None if p_estimates is None else float(p_estimates[i]))
             for i in range(q)
         ]
-        results = sample_many(queries, schedule=self.schedule, backend=self.executor, rng=gen, max_queries=max_queries)
+        results = sample_many(queries, self.sampler, rng=gen, max_queries=max_queries)
         counts = np.zeros((q, S), dtype=np.int64)
         spent = np.zeros(q, dtype=np.int64)
         for i, (x, st) in enumerate(results):
@@ -298,61 +324,14 @@ class QuantumRejection:
                                         minlength=S)
             spent[i] = st.queries
         # Σ over shots of resources(B·G^k) per query, composed (no circuit built); the batch's gates sum them
-        cache = getattr(self.executor, "cache", None)
+        cache = getattr(self.executor, "cache", None)  # circuit executors own a compile cache; ideal: the shared one
         gates = [executed_resources(qr, r.stats, cache=cache, schedule=self.schedule) for qr, r in zip(queries, results)]
         parts = tuple(replace(r.stats, cx=g.cx) for r, g in zip(results, gates))
         return _batch(beliefs, node, counts, spent, parts, Resources.weighted_sum((1, g) for g in gates), t0,
                       self.name)
 
     def describe(self) -> dict:
-        return {"belief": self.name, "backend": getattr(self.executor, "label", type(self.executor).__name__),
-                "schedule": getattr(self.schedule, "name", str(self.schedule))}
-
-
-def make_belief_estimator(belief: Any = "exact", *, backend: Any = "aer", schedule: Any = "exponential",
-                          threads: int | None = None, memory_limit: Any = None) -> BeliefEstimator:
-    """A :class:`BeliefEstimator` from a name ("exact", "classical", "weighted", "quantum") or an estimator
-    object (returned as is); ``backend``/``schedule``/``threads`` configure "quantum"."""
-    if not isinstance(belief, str):
-        if isinstance(belief, BeliefEstimator):
-            return belief
-        raise TypeError(f"belief must be a name or a BeliefEstimator, got {type(belief).__name__}")
-    if belief == "exact":
-        return ExactBelief()
-    if belief == "classical":
-        return ClassicalRejection()
-    if belief == "weighted":
-        return WeightedParticles()
-    if belief == "proposal":
-        return ProposalParticles()
-    if belief == "quantum":
-        return QuantumRejection.from_names(backend, schedule, threads=threads, memory_limit=memory_limit)
-    raise ValueError(f"unknown belief estimator {belief!r}: use 'exact', 'classical', 'weighted', 'proposal', 'quantum' "
-                     "or a BeliefEstimator")
-
-
-def belief_updates(
-    ddn: DynamicDecisionNetwork, tables: DenseTables | None, beliefs: np.ndarray,
-    node: np.ndarray, action: np.ndarray, observation: np.ndarray, *,
-    method: Any, accepted: int | None = None, budgets: np.ndarray | None = None,
-    p_estimates: np.ndarray | None = None, gen: np.random.Generator,
-    backend: Any = "aer", schedule: Any = "exponential", max_queries: int = 10**7,
-    states: RowSampler | None = None, threads: int | None = None, memory_limit: Any = None,
-) -> BeliefBatch:
-    """τ(b_node, a, o) for each query ``(node[i], action[i], observation[i])`` in one batch.
-
-    The older functional form: ``method`` is a name ("exact", "classical", "quantum", resolved
-    here with ``backend``/``schedule``/``threads``) or a :class:`BeliefEstimator`; see
-    :meth:`BeliefEstimator.updates`. The planner resolves its estimator once and calls it directly.
-    """
-    est = make_belief_estimator(method, backend=backend, schedule=schedule, threads=threads,
-                                memory_limit=memory_limit)
-    return est.updates(ddn, tables, beliefs, node, action, observation, accepted=accepted, budgets=budgets,
-                       p_estimates=p_estimates, gen=gen, max_queries=max_queries, states=states)
-
-
-def _impossible(ddn: DynamicDecisionNetwork, a: int, o: int):
-    return impossible_evidence(ddn, a, o)
+        return {"belief": self.name, **self.sampler.describe(), "threads": getattr(self.executor, "threads", None)}
 
 
 def _exact_updates(ddn, tables, beliefs, node, action, observation) -> BeliefBatch:
@@ -362,7 +341,7 @@ def _exact_updates(ddn, tables, beliefs, node, action, observation) -> BeliefBat
         z = joint.sum(axis=1)
         bad = np.flatnonzero(~(z > 0))
         if bad.size:
-            raise _impossible(ddn, int(action[bad[0]]), int(observation[bad[0]]))
+            raise impossible_evidence(ddn, int(action[bad[0]]), int(observation[bad[0]]))
         post = joint / z[:, None]
     else:
         post = np.stack([
@@ -370,5 +349,5 @@ def _exact_updates(ddn, tables, beliefs, node, action, observation) -> BeliefBat
             for i, a, o in zip(node, action, observation)
         ])
     zeros = np.zeros(q, dtype=np.int64)
-    return BeliefBatch(post, zeros, zeros, (), None, 0.0, "exact",
+    return BeliefBatch(post, zeros, zeros, (), None, 0.0, "exact", sampled=False,
                        evaluations=_per_action(ddn, action, exact_update_evaluations))

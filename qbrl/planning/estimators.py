@@ -21,47 +21,43 @@ from ..exact import expected_reward, observation_probabilities
 from ..model import DynamicDecisionNetwork
 from ..sampling import direct_sample, sample_columns
 from ..stats import SamplingStats
-from .belief import (
-    BeliefBatch,
-    BeliefEstimator,
-    ClassicalRejection,
-    ExactBelief,
-    ProposalParticles,
-    QuantumRejection,
-    WeightedParticles,
-    belief_updates,
-    make_belief_estimator,
-)
+from .belief import BeliefBatch
 from .tables import DenseTables, RowSampler
 
 __all__ = [
-    "BeliefBatch",
-    "BeliefEstimator",
-    "ExactBelief",
-    "ClassicalRejection",
-    "QuantumRejection",
-    "WeightedParticles",
-    "ProposalParticles",
-    "make_belief_estimator",
     "reward_estimates",
     "observation_estimates",
-    "belief_updates",
+    "rewards",
+    "observations",
     "auto_budgets",
     "shot_probabilities",
-    "merge_stats",
-    "empty_resources",
     "add_resources",
 ]
 
+# older import paths, kept one release with a DeprecationWarning: the estimators live in
+# qbrl.planning (and qbrl.planning.belief); merge_stats is SamplingStats.total
+_MOVED = {**{name: "qbrl.planning.belief" for name in (
+    "BeliefBatch", "BeliefEstimator", "ExactBelief", "ClassicalRejection", "QuantumRejection", "WeightedParticles",
+    "ProposalParticles")}, "make_belief_estimator": "qbrl.planning.names", "belief_updates": "qbrl.planning.names"}
 
 
-def empty_resources() -> Any:
-    """A zero :class:`qbrl.compile.Resources` (``None`` while qbrl.compile is unavailable)."""
-    try:
+def __getattr__(name: str) -> Any:
+    import importlib
+    import warnings
+
+    if name in _MOVED:
+        warnings.warn(f"qbrl.planning.estimators.{name} is deprecated: import it from qbrl.planning",
+                      DeprecationWarning, stacklevel=2)
+        return getattr(importlib.import_module(_MOVED[name]), name)
+    if name == "merge_stats":
+        warnings.warn("merge_stats is deprecated: use qbrl.SamplingStats.total", DeprecationWarning, stacklevel=2)
+        return SamplingStats.total
+    if name == "empty_resources":
+        warnings.warn("empty_resources is deprecated: use qbrl.compile.Resources()", DeprecationWarning, stacklevel=2)
         from ..compile import Resources
-    except ImportError:  # pragma: no cover - only while the compile layer is absent
-        return None
-    return Resources()
+
+        return Resources
+    raise AttributeError(f"module 'qbrl.planning.estimators' has no attribute {name!r}")
 
 
 def add_resources(a: Any, b: Any) -> Any:
@@ -71,9 +67,6 @@ def add_resources(a: Any, b: Any) -> Any:
     if b is None:
         return a
     return a + b
-
-
-merge_stats = SamplingStats.total  # Σ of many stats (kept name; one implementation)
 
 
 # ---------------------------------------------------------------------------------- rewards
@@ -104,14 +97,20 @@ def rewards(
         j = tables.reward_sampler.draw(rows, gen.random(s.shape))
         est = tables.reward_values[j].mean(axis=2)
     else:
-        cols = [i for i, c in enumerate(sample_columns(ddn)) if c in ddn.rewards]
-        values = [np.asarray(ddn.variables[r].values, dtype=float) for r in ddn.rewards]
-        est = np.zeros((k, A))
-        for i, b in enumerate(beliefs):
-            for a in range(A):
-                x, _ = direct_sample(ddn, b, a, n, rng=gen)
-                est[i, a] = sum(v[x[:, c]] for v, c in zip(values, cols)).mean() if cols else 0.0
+        est = _sampled_rewards(ddn, beliefs, n, gen)
     return est, k * A * n, time.perf_counter() - t0
+
+
+def _sampled_rewards(ddn: DynamicDecisionNetwork, beliefs: np.ndarray, n: int, gen: np.random.Generator) -> np.ndarray:
+    """Mean reward of n direct samples per (belief, action), one ancestral call each (no dense tables)."""
+    cols = [i for i, c in enumerate(sample_columns(ddn)) if c in ddn.rewards]
+    values = [np.asarray(ddn.variables[r].values, dtype=float) for r in ddn.rewards]
+    est = np.zeros((beliefs.shape[0], ddn.n_actions))
+    for i, b in enumerate(beliefs):
+        for a in range(ddn.n_actions):
+            x, _ = direct_sample(ddn, b, a, n, rng=gen)
+            est[i, a] = sum(v[x[:, c]] for v, c in zip(values, cols)).mean() if cols else 0.0
+    return est
 
 
 # ---------------------------------------------------------------------------------- observations

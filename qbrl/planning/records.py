@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from ..stats import SamplingStats, tree_factors
+from ..stats import SamplingStats
 from .estimators import add_resources
 
-__all__ = ["KINDS", "UpdateLog", "PlanRecord", "PlanTotals", "tree_factors"]
+__all__ = ["KINDS", "UpdateLog", "PlanRecord", "PlanTotals"]
 
 KINDS = ("reward", "observation", "belief")  # the estimator kinds, in this order everywhere
 

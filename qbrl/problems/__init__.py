@@ -60,6 +60,17 @@ def load(spec: str | os.PathLike) -> DynamicDecisionNetwork:
     ``random:`` or ``search:``)."""
     if isinstance(spec, DynamicDecisionNetwork):
         return spec
+    text = _spec_text(spec)
+    if text in BUNDLED:
+        return BUNDLED[text]()
+    family, colon, _ = text.partition(":")
+    if colon and family in FAMILIES:
+        return FAMILIES[family](text)
+    return _load_named_file(text)
+
+
+def _spec_text(spec: object) -> str:
+    """``spec`` as a non-empty str (a path-like as its path); a TypeError or ValueError otherwise."""
     if isinstance(spec, bytes) or not isinstance(spec, (str, os.PathLike)):
         raise TypeError(f"load(spec): spec must be a problem name, a file path or a family spec string ({_SPEC_FORMATS}), "
                         f"got {type(spec).__name__} {spec!r}")
@@ -69,11 +80,11 @@ def load(spec: str | os.PathLike) -> DynamicDecisionNetwork:
     if not text.strip():
         raise ValueError("load(spec): spec is empty; give a bundled name "
                          f"({', '.join(sorted(BUNDLED))}), a .pomdp path or a spec: {_SPEC_FORMATS}")
-    if text in BUNDLED:
-        return BUNDLED[text]()
-    family, colon, _ = text.partition(":")
-    if colon and family in FAMILIES:
-        return FAMILIES[family](text)
+    return text
+
+
+def _load_named_file(text: str) -> DynamicDecisionNetwork:
+    """A shipped problem file by its name, else the file at the path ``text``."""
     shipped = bundled_file(text)
     if shipped is not None and os.sep not in text:
         return _load_file(shipped.path, shipped.kind, label=repr(text))

@@ -15,14 +15,13 @@ such as ``1e-3`` or ``.5``, ``O: a identity`` when |S| = |O|, ``start: 3`` as a 
 
 The result is the DDN of :class:`qbrl.problems.pomdp_tables.PomdpTables` (variables ``state``,
 ``state'``, ``action``, ``observation``, ``reward``). Any malformed input raises
-:class:`qbrl.ParseError` naming the file, line, offending text and what was expected.
+:class:`qbrl.ParseError` naming the file, line, offending text and what was expected; the tokens
+and numbers are read by :mod:`qbrl.problems.pomdp_tokens`.
 """
 
 from __future__ import annotations
 
-import math
 import os
-import re
 from pathlib import Path
 from typing import NoReturn
 
@@ -31,24 +30,17 @@ import numpy as np
 from ..errors import ModelError, ParseError
 from ..model import SUM_TOL, DynamicDecisionNetwork
 from .pomdp_tables import KEYWORDS, MAX_ENTRIES, NAME_RE, PomdpTables, RewardRule
+from .pomdp_tokens import INT_RE, NUM_RE, Tokens, big_int, decoded
 from .pomdp_write import flatten, format_pomdp, write_pomdp
 
 __all__ = ["load_pomdp", "parse_pomdp", "parse_tables", "write_pomdp", "format_pomdp", "flatten",
            "ROW_TOL", "MAX_COUNT"]
 
 ROW_TOL = 1e-5  # rows summing to 1 within this are renormalised; beyond, refused
-_TOKEN = re.compile(r"[:*]|[^\s:*]+")
-_INT = re.compile(r"\d+\Z")
-_NUM = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
 _PREAMBLE = ("discount", "values", "states", "actions", "observations")
 _KIND = {"states": "state", "actions": "action", "observations": "observation"}
 MAX_COUNT = 1 << 16  # most states, actions or observations a count may declare
 MAX_FILE_BYTES = 1 << 28  # 256 MiB: larger files are refused before reading
-
-
-def _int(tok: str) -> int:
-    """A digit string as an int (huge ones as a number larger than any table)."""
-    return int(tok) if len(tok) <= 18 else 10**18
 
 
 def load_pomdp(path: str | os.PathLike) -> DynamicDecisionNetwork:
@@ -60,16 +52,7 @@ def load_pomdp(path: str | os.PathLike) -> DynamicDecisionNetwork:
     if size > MAX_FILE_BYTES:
         raise ParseError(f"the file has {size} bytes, more than the {MAX_FILE_BYTES} qbrl reads", path=str(p),
                          expected="a Cassandra .pomdp file")
-    data = p.read_bytes()
-    if b"\x00" in data:
-        raise ParseError("the file holds NUL bytes: it is binary, not a Cassandra POMDP file", path=str(p),
-                         line=data[: data.index(b"\x00")].count(b"\n") + 1, expected="a text file")
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = data[: exc.start].count(b"\n") + 1
-        raise ParseError("the file is not UTF-8 text", path=str(p), line=line,
-                         text=repr(data[exc.start: exc.start + 1])[1:], expected="a text file") from None
+    text = decoded(p.read_bytes(), str(p))
     name = p.name[: -len(".pomdp")] if p.name.lower().endswith(".pomdp") else p.stem
     return parse_pomdp(text, path=str(p), name=name)
 
@@ -88,78 +71,15 @@ def parse_tables(text: str, *, path: str = "<string>", name: str = "pomdp") -> P
     return _Parser(text, path, name).parse()
 
 
-class _Parser:
+class _Parser(Tokens):
     def __init__(self, text: str, path: str, name: str):
-        self.path, self.name = path, name
-        self.toks: list[tuple[str, int]] = []
-        for n, line in enumerate(text.split("\n"), start=1):
-            self.toks += [(m.group(), n) for m in _TOKEN.finditer(line.split("#", 1)[0])]
-        self.last_line = text.count("\n") + 1
-        self.i = 0
+        super().__init__(text, path)
+        self.name = name
         self.pre: dict[str, object] = {}
         self.pre_line: dict[str, int] = {}
         self.sign = 1.0
 
-    # ------------------------------------------------------------------ token helpers
-    def peek(self, k: int = 0) -> str | None:
-        j = self.i + k
-        return self.toks[j][0] if j < len(self.toks) else None
-
-    def line(self, k: int = 0) -> int:
-        j = self.i + k
-        return self.toks[j][1] if j < len(self.toks) else self.last_line
-
-    def fail(self, message: str, *, expected: str | None = None, k: int = 0, line: int | None = None,
-             text: str | None = None) -> NoReturn:
-        found = text if text is not None else (self.peek(k) if self.peek(k) is not None else "end of file")
-        raise ParseError(message, path=self.path, line=line if line is not None else self.line(k),
-                         text=found, expected=expected)
-
-    def colon(self, after: str) -> None:
-        if self.peek() != ":":
-            self.fail(f"missing ':' after {after!r}", expected="':'")
-        self.i += 1
-
-    def statement_start(self, k: int = 0) -> bool:
-        return self.peek(k + 1) == ":" or (self.peek(k) == "start" and self.peek(k + 1) in ("include", "exclude"))
-
-    # ------------------------------------------------------------------ numbers and references
-    def numbers(self) -> list[tuple[float, int, str]]:
-        """Every number from here on (a lone '+' or '-' before a number is its sign)."""
-        out = []
-        while True:
-            tok = self.peek()
-            if tok in ("+", "-") and self.peek(1) is not None and _NUM.match(self.peek(1)) \
-                    and self.peek(1)[0] not in "+-":
-                text, line = tok + self.peek(1), self.line()
-                self.i += 2
-            elif tok is not None and _NUM.match(tok):
-                text, line = tok, self.line()
-                self.i += 1
-            else:
-                if tok is not None and (tok[0] in "0123456789." or tok[0] in "+-" and tok[1:2] in tuple("0123456789.")):
-                    self.fail("not a number", line=self.line(), text=tok, expected="a number such as 0.25 or 1e-3")
-                return out
-            value = float(text)
-            if not math.isfinite(value):
-                self.fail("number out of range", line=line, text=text, expected="a finite number")
-            out.append((value, line, text))
-
-    def probs(self, n: int, what: str, line: int) -> np.ndarray | None:
-        """Exactly ``n`` probabilities (or None when no number follows)."""
-        vals = self.numbers()
-        if not vals:
-            return None
-        if len(vals) != n:
-            self.fail(f"wrong number of entries for {what}: {len(vals)} given", line=line,
-                      text=" ".join(t for _, _, t in vals[:6]) + (" ..." if len(vals) > 6 else ""),
-                      expected=f"{n} number{'s' if n != 1 else ''}")
-        for v, ln, t in vals:
-            if not 0.0 <= v <= 1.0:
-                self.fail(f"probability outside [0, 1] in {what}", line=ln, text=t,
-                          expected="a probability in [0, 1]")
-        return np.array([v for v, _, _ in vals])
-
+    # ------------------------------------------------------------------ references
     def ref(self, kind: str) -> int | None:
         """A state, action or observation: name, index or '*' (None)."""
         names: tuple[str, ...] = self.pre[kind + "s"]  # type: ignore[assignment]
@@ -168,49 +88,67 @@ class _Parser:
         if tok == "*":
             self.i += 1
             return None
-        if tok is not None and _INT.match(tok):
-            if _int(tok) >= len(names):
+        if tok is not None and INT_RE.match(tok):
+            if big_int(tok) >= len(names):
                 self.fail(f"{kind} index {tok} out of range ({len(names)} {kind}s)", expected=exp)
             self.i += 1
             return int(tok)
         if tok is not None and tok in self.index[kind]:
             self.i += 1
             return self.index[kind][tok]
-        if tok is None or tok == ":" or tok in KEYWORDS or _NUM.match(tok):
+        if tok is None or tok == ":" or tok in KEYWORDS or NUM_RE.match(tok):
             self.fail(f"missing {kind}", expected=exp)
         self.fail(f"unknown {kind} {tok!r}", expected=exp)
 
     # ------------------------------------------------------------------ preamble
     def preamble(self) -> None:
         while self.peek() in _PREAMBLE and self.peek(1) == ":":
-            key, line = self.peek(), self.line()
-            if key in self.pre:
-                self.fail(f"{key!r} given twice (first on line {self.pre_line[key]})", expected="each preamble item once")
-            self.i += 2
-            self.pre_line[key] = line
-            if key == "discount":
-                vals = self.numbers()
-                if len(vals) != 1:
-                    self.fail("discount needs one number", line=line, expected="discount: <number in (0, 1]>")
-                if not 0.0 < vals[0][0] <= 1.0:
-                    self.fail("discount outside (0, 1]", line=line, text=vals[0][2], expected="a number in (0, 1]")
-                self.pre[key] = vals[0][0]
-            elif key == "values":
-                tok = self.peek()
-                if tok not in ("reward", "cost"):
-                    self.fail("unknown values type", expected="'reward' or 'cost'")
-                self.i += 1
-                self.pre[key] = tok
-            else:
-                self.pre[key] = self.name_list(key, line)
-        missing = [k for k in _PREAMBLE if k not in self.pre and k != "values"]
-        if missing:
-            tok = self.peek()
-            if tok is not None and tok not in ("start", "T", "O", "R") and self.statement_start():
-                self.fail(f"unknown keyword {tok!r}", expected="discount:, values:, states:, actions:, observations:")
-            self.fail(f"missing {', '.join(repr(m + ':') for m in missing)} in the preamble",
-                      expected="discount:, states:, actions: and observations: before start:, T:, O:, R:")
+            self.preamble_item()
+        self.require_preamble()
         self.index = {_KIND[k]: {n: i for i, n in enumerate(self.pre[k])} for k in _KIND}  # type: ignore[arg-type]
+        self.empty_tables()
+
+    def preamble_item(self) -> None:
+        key, line = self.peek(), self.line()
+        if key in self.pre:
+            self.fail(f"{key!r} given twice (first on line {self.pre_line[key]})", expected="each preamble item once")
+        self.i += 2
+        self.pre_line[key] = line
+        if key == "discount":
+            self.pre[key] = self.discount(line)
+        elif key == "values":
+            self.pre[key] = self.values_type()
+        else:
+            self.pre[key] = self.name_list(key, line)
+
+    def discount(self, line: int) -> float:
+        vals = self.numbers()
+        if len(vals) != 1:
+            self.fail("discount needs one number", line=line, expected="discount: <number in (0, 1]>")
+        if not 0.0 < vals[0][0] <= 1.0:
+            self.fail("discount outside (0, 1]", line=line, text=vals[0][2], expected="a number in (0, 1]")
+        return vals[0][0]
+
+    def values_type(self) -> str:
+        tok = self.peek()
+        if tok not in ("reward", "cost"):
+            self.fail("unknown values type", expected="'reward' or 'cost'")
+        self.i += 1
+        return tok
+
+    def require_preamble(self) -> None:
+        """Refuse a preamble without discount:, states:, actions: or observations:."""
+        missing = [k for k in _PREAMBLE if k not in self.pre and k != "values"]
+        if not missing:
+            return
+        tok = self.peek()
+        if tok is not None and tok not in ("start", "T", "O", "R") and self.statement_start():
+            self.fail(f"unknown keyword {tok!r}", expected="discount:, values:, states:, actions:, observations:")
+        self.fail(f"missing {', '.join(repr(m + ':') for m in missing)} in the preamble",
+                  expected="discount:, states:, actions: and observations: before start:, T:, O:, R:")
+
+    def empty_tables(self) -> None:
+        """The tables the statements fill in (T and O zero, the start uniform), bounded first."""
         nS, nA, nO = (len(self.pre[k]) for k in ("states", "actions", "observations"))  # type: ignore[arg-type]
         if nA * nS * nS > MAX_ENTRIES or nA * nS * nO > MAX_ENTRIES:
             self.fail(f"{nS} states, {nA} actions and {nO} observations are too many for dense tables",
@@ -225,72 +163,88 @@ class _Parser:
 
     def name_list(self, key: str, line: int) -> tuple[str, ...]:
         kind = _KIND[key]
-        items = []
-        while self.peek() is not None and not self.statement_start():
-            items.append((self.peek(), self.line()))
-            self.i += 1
-        if len(items) == 1 and _INT.match(items[0][0]):
-            n = _int(items[0][0])
-            if n > MAX_COUNT:
-                self.fail(f"too many {key}", line=line, text=items[0][0], expected=f"a count of at most {MAX_COUNT}")
-            names = tuple(f"{kind[0]}{i}" for i in range(n))
+        items = self.until_statement()
+        if len(items) == 1 and INT_RE.match(items[0][0]):
+            names = self.counted_names(key, items[0][0], line)
         else:
-            for tok, ln in items:
-                if not NAME_RE.match(tok) or tok in KEYWORDS:
-                    why = "a keyword" if tok in KEYWORDS else "not a valid name (a letter, then letters, digits, '_' or '-')"
-                    self.fail(f"{kind} name {tok!r} is {why}", line=ln, text=tok,
-                              expected=f"a count or a list of {kind} names")
-            names = tuple(t for t, _ in items)
-            if len(set(names)) != len(names):
-                dup = next(n for n in names if names.count(n) > 1)
-                self.fail(f"duplicate {kind} name {dup!r}", line=line, text=dup, expected="distinct names")
+            names = self.listed_names(kind, items, line)
         least = 1 if key == "actions" else 2  # one action: a hidden Markov model, fine for inference
         if len(names) < least:
             self.fail(f"qbrl needs at least {least} {key}", line=line, text=" ".join(t for t, _ in items) or "nothing",
                       expected=f"a count >= {least} or at least {least} {kind} name{'s' if least > 1 else ''}")
         return names
 
+    def counted_names(self, key: str, tok: str, line: int) -> tuple[str, ...]:
+        """``states: 3`` and the like: the names ``s0 s1 s2`` (first letter of the kind, index)."""
+        n = big_int(tok)
+        if n > MAX_COUNT:
+            self.fail(f"too many {key}", line=line, text=tok, expected=f"a count of at most {MAX_COUNT}")
+        return tuple(f"{_KIND[key][0]}{i}" for i in range(n))
+
+    def listed_names(self, kind: str, items: list[tuple[str, int]], line: int) -> tuple[str, ...]:
+        for tok, ln in items:
+            if not NAME_RE.match(tok) or tok in KEYWORDS:
+                why = "a keyword" if tok in KEYWORDS else "not a valid name (a letter, then letters, digits, '_' or '-')"
+                self.fail(f"{kind} name {tok!r} is {why}", line=ln, text=tok,
+                          expected=f"a count or a list of {kind} names")
+        names = tuple(t for t, _ in items)
+        if len(set(names)) != len(names):
+            dup = next(n for n in names if names.count(n) > 1)
+            self.fail(f"duplicate {kind} name {dup!r}", line=line, text=dup, expected="distinct names")
+        return names
+
     # ------------------------------------------------------------------ start
     def start_spec(self) -> None:
-        nS = len(self.start)
         line = self.line()
         self.i += 1  # 'start'
         mode = self.peek()
         if mode in ("include", "exclude"):
             self.i += 1
             self.colon(f"start {mode}")
-            chosen = np.zeros(nS, dtype=bool)
-            count = 0
-            while self.peek() is not None and not self.statement_start():
-                idx = self.ref("state")
-                chosen[slice(None) if idx is None else idx] = True
-                count += 1
-            if not count:
-                self.fail(f"empty start {mode} list", expected="one or more states")
-            mask = chosen if mode == "include" else ~chosen
-            if not mask.any():
-                self.fail("start exclude removes every state", line=line, text="start exclude",
-                          expected="at least one state left")
-            self.start = mask / mask.sum()
-            return
-        self.colon("start")
+            self.start = self.start_subset(mode, line)
+        else:
+            self.colon("start")
+            self.start = self.start_distribution(line)
+
+    def start_subset(self, mode: str, line: int) -> np.ndarray:
+        """``start include:`` / ``start exclude:``: uniform over the states listed / not listed."""
+        chosen = np.zeros(len(self.start), dtype=bool)
+        count = 0
+        while self.peek() is not None and not self.statement_start():
+            idx = self.ref("state")
+            chosen[slice(None) if idx is None else idx] = True
+            count += 1
+        if not count:
+            self.fail(f"empty start {mode} list", expected="one or more states")
+        mask = chosen if mode == "include" else ~chosen
+        if not mask.any():
+            self.fail("start exclude removes every state", line=line, text="start exclude",
+                      expected="at least one state left")
+        return mask / mask.sum()
+
+    def start_distribution(self, line: int) -> np.ndarray:
+        """``start:`` followed by ``uniform``, one state (name or index) or a vector of probabilities."""
+        nS = len(self.start)
         tok = self.peek()
         if tok == "uniform":
             self.i += 1
-            return
+            return self.start  # already uniform
         if tok == "reset":
             self.fail("'reset' is only allowed in a T: row", expected="probabilities, a state or 'uniform'")
-        single = tok is not None and (NAME_RE.match(tok) and tok not in KEYWORDS
-                                      or _INT.match(tok) and not _NUM.match(self.peek(1) or ""))
-        if single:
-            idx = self.ref("state")
-            self.start = np.zeros(nS)
-            self.start[idx] = 1.0
-            return
+        if self.one_state_here():
+            one = np.zeros(nS)
+            one[self.ref("state")] = 1.0
+            return one
         vec = self.probs(nS, "start", line)
         if vec is None:
             self.fail("missing start distribution", expected=f"{nS} probabilities, a state or 'uniform'")
-        self.start = self.normalised(vec, "the start distribution", line)
+        return self.normalised(vec, "the start distribution", line)
+
+    def one_state_here(self) -> bool:
+        """True if a state's name, or an index that is not the first of several numbers, comes next."""
+        tok = self.peek()
+        return tok is not None and bool(NAME_RE.match(tok) and tok not in KEYWORDS
+                                        or INT_RE.match(tok) and not NUM_RE.match(self.peek(1) or ""))
 
     def normalised(self, row: np.ndarray, what: str, line: int) -> np.ndarray:
         total = float(row.sum())
@@ -301,25 +255,32 @@ class _Parser:
 
     # ------------------------------------------------------------------ T, O, R
     def matrix(self, rows: int, cols: int, what: str, line: int, *, identity: bool, reset: bool):
-        tok = self.peek()
-        if tok == "uniform":
-            self.i += 1
-            return np.full((rows, cols) if rows > 1 else (cols,), 1.0 / cols)
-        if tok == "identity" and identity and rows == cols:
-            self.i += 1
-            return np.eye(rows)
-        if tok == "reset":
-            if not reset:
-                self.fail(f"'reset' is only allowed in T: rows, not in {what}", expected="probabilities or 'uniform'")
-            self.i += 1
-            return self.start.copy()
-        shape = f"{rows * cols} probabilities" if rows > 1 else f"{cols} probabilities"
-        extra = ", 'identity'" if identity and rows == cols else ""
-        extra += ", 'reset'" if reset else ""
+        named = self.named_matrix(rows, cols, what, identity=identity, reset=reset)
+        if named is not None:
+            return named
         vals = self.probs(rows * cols, what, line)
         if vals is None:
+            shape = f"{rows * cols} probabilities" if rows > 1 else f"{cols} probabilities"
+            extra = ", 'identity'" if identity and rows == cols else ""
+            extra += ", 'reset'" if reset else ""
             self.fail(f"missing entries for {what}", expected=f"{shape}, 'uniform'{extra}")
         return vals.reshape(rows, cols) if rows > 1 else vals
+
+    def named_matrix(self, rows: int, cols: int, what: str, *, identity: bool, reset: bool) -> np.ndarray | None:
+        """The table a keyword here names (``uniform``, ``identity``, ``reset``), consumed; else None."""
+        tok = self.peek()
+        if tok == "uniform":
+            table = np.full((rows, cols) if rows > 1 else (cols,), 1.0 / cols)
+        elif tok == "identity" and identity and rows == cols:
+            table = np.eye(rows)
+        elif tok == "reset":
+            if not reset:
+                self.fail(f"'reset' is only allowed in T: rows, not in {what}", expected="probabilities or 'uniform'")
+            table = self.start.copy()
+        else:
+            return None
+        self.i += 1
+        return table
 
     def prob_statement(self, key: str) -> None:
         line = self.line()
@@ -382,20 +343,7 @@ class _Parser:
         if self.peek() == "start" and self.statement_start():
             self.start_spec()
         while self.peek() is not None:
-            tok = self.peek()
-            if tok in ("T", "O") and self.peek(1) == ":":
-                self.prob_statement(tok)
-            elif tok == "R" and self.peek(1) == ":":
-                self.reward_statement()
-            elif tok in _PREAMBLE and self.peek(1) == ":":
-                self.fail(f"{tok + ':'!r} must come before start:, T:, O: and R:", expected="T:, O: or R:")
-            elif tok == "start" and self.statement_start():
-                self.fail("start: must come right after the preamble, before T:, O: and R:",
-                          expected="T:, O: or R:")
-            elif self.statement_start():
-                self.fail(f"unknown keyword {tok!r}", expected="T:, O: or R:")
-            else:
-                self.fail("unexpected text", expected="T:, O: or R: (or too many numbers in the statement before)")
+            self.statement()
         self.check_rows("T", self.T, self.T_line, "state")
         self.check_rows("O", self.O, self.O_line, "end state")
         if self.pre.get("values") == "cost":
@@ -406,6 +354,25 @@ class _Parser:
             observations=self.pre["observations"], start=self.start,  # type: ignore[arg-type]
             T=self.T, Z=self.O, rules=tuple(self.rules), sign=self.sign,
         )
+
+    def statement(self) -> None:
+        tok = self.peek()
+        if tok in ("T", "O") and self.peek(1) == ":":
+            self.prob_statement(tok)
+        elif tok == "R" and self.peek(1) == ":":
+            self.reward_statement()
+        else:
+            self.not_a_statement(tok)
+
+    def not_a_statement(self, tok: str) -> NoReturn:
+        if tok in _PREAMBLE and self.peek(1) == ":":
+            self.fail(f"{tok + ':'!r} must come before start:, T:, O: and R:", expected="T:, O: or R:")
+        if tok == "start" and self.statement_start():
+            self.fail("start: must come right after the preamble, before T:, O: and R:",
+                      expected="T:, O: or R:")
+        if self.statement_start():
+            self.fail(f"unknown keyword {tok!r}", expected="T:, O: or R:")
+        self.fail("unexpected text", expected="T:, O: or R: (or too many numbers in the statement before)")
 
     def check_rows(self, key: str, table: np.ndarray, lines: np.ndarray, what: str) -> None:
         sums = table.sum(axis=2)

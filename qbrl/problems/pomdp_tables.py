@@ -106,20 +106,33 @@ def _cells(T: np.ndarray, Z: np.ndarray):
     return a, s, sp, o, mass
 
 
+def _spans(rule: RewardRule, n_states: int, n_actions: int, n_cells: int,
+           offsets: np.ndarray) -> list[tuple[int, int]]:
+    """The ranges of cells (sorted by (a, s)) of ``rule``'s action and start state."""
+    if rule.action is None and rule.start is None:
+        return [(0, n_cells)]
+    if rule.start is None:
+        return [(offsets[rule.action * n_states], offsets[(rule.action + 1) * n_states])]
+    if rule.action is None:
+        return [(offsets[a * n_states + rule.start], offsets[a * n_states + rule.start + 1])
+                for a in range(n_actions)]
+    k = rule.action * n_states + rule.start
+    return [(offsets[k], offsets[k + 1])]
+
+
+def _rule_values(value, idx: np.ndarray, sp: np.ndarray, o: np.ndarray):
+    """``value`` at the cells ``idx``: a number, a row over o, or a matrix over (s', o)."""
+    if isinstance(value, np.ndarray) and value.ndim == 1:
+        return value[o[idx]]
+    if isinstance(value, np.ndarray) and value.ndim == 2:
+        return value[sp[idx], o[idx]]
+    return float(value)
+
+
 def _apply(rule: RewardRule, n_states: int, n_actions: int, key: np.ndarray, offsets: np.ndarray,
            sp: np.ndarray, o: np.ndarray, out: np.ndarray) -> None:
     """Write ``rule``'s value into ``out`` at the cells it matches (cells sorted by (a, s))."""
-    if rule.action is None and rule.start is None:
-        spans = [(0, key.size)]
-    elif rule.start is None:
-        spans = [(offsets[rule.action * n_states], offsets[(rule.action + 1) * n_states])]
-    elif rule.action is None:
-        spans = [(offsets[a * n_states + rule.start], offsets[a * n_states + rule.start + 1])
-                 for a in range(n_actions)]
-    else:
-        k = rule.action * n_states + rule.start
-        spans = [(offsets[k], offsets[k + 1])]
-    for lo, hi in spans:
+    for lo, hi in _spans(rule, n_states, n_actions, key.size, offsets):
         if hi <= lo:
             continue
         idx = np.arange(lo, hi)
@@ -127,13 +140,7 @@ def _apply(rule: RewardRule, n_states: int, n_actions: int, key: np.ndarray, off
             idx = idx[sp[idx] == rule.end]
         if rule.obs is not None:
             idx = idx[o[idx] == rule.obs]
-        v = rule.value
-        if isinstance(v, np.ndarray) and v.ndim == 1:
-            out[idx] = v[o[idx]]
-        elif isinstance(v, np.ndarray) and v.ndim == 2:
-            out[idx] = v[sp[idx], o[idx]]
-        else:
-            out[idx] = float(v)
+        out[idx] = _rule_values(rule.value, idx, sp, o)
 
 
 def reward_cpt(T: np.ndarray, Z: np.ndarray, rules, *, sign: float = 1.0) -> tuple[tuple[float, ...], np.ndarray]:

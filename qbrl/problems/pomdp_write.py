@@ -139,37 +139,16 @@ def _assign(masses: np.ndarray, targets: np.ndarray, budget: int) -> np.ndarray 
 
 def cassandra_tables(ddn: DynamicDecisionNetwork, *, reward: str = "exact") -> PomdpTables:
     """The flat tables a ``.pomdp`` file of ``ddn`` holds (see the module docstring)."""
-    if reward not in ("exact", "expected"):
-        raise ValueError(f"reward must be 'exact' or 'expected', got {reward!r}")
-    if not ddn.actions or not ddn.observations:
-        raise ValueError(f"network {ddn.name!r}: a .pomdp file needs at least one action and one observation variable")
+    _check_writable(ddn, reward)
     nS, nA, nO = ddn.n_states, ddn.n_actions, ddn.n_observations
-    if nA * nS * nS > MAX_ENTRIES or nA * nS * nO > MAX_ENTRIES:
-        raise ValueError(f"network {ddn.name!r} is too large for a dense .pomdp file: {nS} joint states, "
-                         f"{nA} actions, {nO} observations (at most {MAX_ENTRIES} entries of T and of O)")
-    S, S1, Ob = list(ddn.states), list(ddn.next_states), list(ddn.observations)
-    obs_on_s = any(p in ddn.states for o in Ob for p in ddn.parents(o))
-    on_states = all(p in ddn.states or p in ddn.actions for r in ddn.rewards for p in ddn.parents(r))
-    grid = S if on_states else S + S1 + Ob
+    S, S1 = list(ddn.states), list(ddn.next_states)
+    obs_on_s, on_states = _observations_see_states(ddn), _rewards_on_states(ddn)
+    grid = S if on_states else S + S1 + list(ddn.observations)
     T, Z = np.empty((nA, nS, nS)), np.empty((nA, nS, nO))
     per_pair: dict[tuple[int, int], tuple[float, list]] = {}
     for a in range(nA):
         T[a] = _renormalise(_joint(ddn, a, S1, S + S1).reshape(nS, nS))
-        if obs_on_s:
-            if nS * nS * nO > MAX_ENTRIES:
-                raise ValueError(f"network {ddn.name!r}: observations depend on slice-t states and the network is too large to check")
-            Zs = _joint(ddn, a, Ob, S + S1 + Ob).reshape(nS, nS, nO)  # P(o | s, s', a)
-            ref = np.argmax(T[a] > 0, axis=0)  # some s reaching each s'
-            Z[a] = Zs[ref, np.arange(nS)]
-            dev = np.where(T[a][:, :, None] > 0, np.abs(Zs - Z[a][None]), 0.0).max()
-            if dev > _EXACT:
-                raise ValueError(
-                    f"network {ddn.name!r}: under action {ddn.action_labels[a]!r} the observations depend on "
-                    f"the slice-t state (P(o | s, s', a) varies with s by {dev:.3g}); a .pomdp file's "
-                    "O(o | s', a) cannot express that")
-        else:
-            Z[a] = _joint(ddn, a, Ob, S1 + Ob).reshape(nS, nO)
-        Z[a] = _renormalise(Z[a])
+        Z[a] = _renormalise(_observations(ddn, a, T[a], obs_on_s))
         if not on_states and nS * nS * nO * 4 > MAX_ENTRIES:
             raise ValueError(f"network {ddn.name!r}: rewards depend on next states or observations and the "
                              "network is too large to expand them")
@@ -186,6 +165,48 @@ def cassandra_tables(ddn: DynamicDecisionNetwork, *, reward: str = "exact") -> P
     )
 
 
+def _check_writable(ddn: DynamicDecisionNetwork, reward: str) -> None:
+    """Refuse an unknown ``reward`` mode and networks a dense ``.pomdp`` file cannot hold."""
+    if reward not in ("exact", "expected"):
+        raise ValueError(f"reward must be 'exact' or 'expected', got {reward!r}")
+    if not ddn.actions or not ddn.observations:
+        raise ValueError(f"network {ddn.name!r}: a .pomdp file needs at least one action and one observation variable")
+    nS, nA, nO = ddn.n_states, ddn.n_actions, ddn.n_observations
+    if nA * nS * nS > MAX_ENTRIES or nA * nS * nO > MAX_ENTRIES:
+        raise ValueError(f"network {ddn.name!r} is too large for a dense .pomdp file: {nS} joint states, "
+                         f"{nA} actions, {nO} observations (at most {MAX_ENTRIES} entries of T and of O)")
+
+
+def _observations_see_states(ddn: DynamicDecisionNetwork) -> bool:
+    """True if some observation has a slice-t state among its parents."""
+    return any(p in ddn.states for o in ddn.observations for p in ddn.parents(o))
+
+
+def _rewards_on_states(ddn: DynamicDecisionNetwork) -> bool:
+    """True if every reward variable's parents are slice-t states and actions."""
+    return all(p in ddn.states or p in ddn.actions for r in ddn.rewards for p in ddn.parents(r))
+
+
+def _observations(ddn: DynamicDecisionNetwork, a: int, T_a: np.ndarray, obs_on_s: bool) -> np.ndarray:
+    """O(o | s', a) of shape (|S|, |O|); with ``obs_on_s``, checked not to vary with s."""
+    nS, nO = ddn.n_states, ddn.n_observations
+    S, S1, Ob = list(ddn.states), list(ddn.next_states), list(ddn.observations)
+    if not obs_on_s:
+        return _joint(ddn, a, Ob, S1 + Ob).reshape(nS, nO)
+    if nS * nS * nO > MAX_ENTRIES:
+        raise ValueError(f"network {ddn.name!r}: observations depend on slice-t states and the network is too large to check")
+    Zs = _joint(ddn, a, Ob, S + S1 + Ob).reshape(nS, nS, nO)  # P(o | s, s', a)
+    ref = np.argmax(T_a > 0, axis=0)  # some s reaching each s'
+    Z_a = Zs[ref, np.arange(nS)]
+    dev = np.where(T_a[:, :, None] > 0, np.abs(Zs - Z_a[None]), 0.0).max()
+    if dev > _EXACT:
+        raise ValueError(
+            f"network {ddn.name!r}: under action {ddn.action_labels[a]!r} the observations depend on "
+            f"the slice-t state (P(o | s, s', a) varies with s by {dev:.3g}); a .pomdp file's "
+            "O(o | s', a) cannot express that")
+    return Z_a
+
+
 def _pair_rules(ddn, a, s, mass, vals, P, on_states, reward) -> tuple[float, list]:
     """(default value, [(s', o, value)]) for one (action, state) pair."""
     cells = np.argwhere(mass > 0)  # (n, 2): (s', o)
@@ -195,6 +216,15 @@ def _pair_rules(ddn, a, s, mass, vals, P, on_states, reward) -> tuple[float, lis
         return float(q @ vals) + 0.0, []
     if q.max() >= 1.0 - _EXACT:
         return float(vals[int(np.argmax(q))]), []
+    pick = _pick(ddn, a, s, cells, m, q, vals, P, on_states)
+    # the default is the value of most pairs (ties: of most mass); the others are written per pair
+    score = np.bincount(pick, minlength=vals.size) + 0.5 * np.bincount(pick, weights=m / m.sum(), minlength=vals.size)
+    default = int(np.argmax(score))
+    return float(vals[default]), _overrides(cells, pick, vals, default)
+
+
+def _pick(ddn, a, s, cells, m, q, vals, P, on_states) -> np.ndarray:
+    """The reward value index of each reachable (s', o) cell, reproducing P(r | s, a) = ``q``."""
     pick = None
     if not on_states:
         Qc = P[cells[:, 0], cells[:, 1]]  # (n, V): reward distribution per (s', o)
@@ -209,9 +239,11 @@ def _pair_rules(ddn, a, s, mass, vals, P, on_states, reward) -> tuple[float, lis
             f"{_labels(ddn, ddn.states)[s]!r} is stochastic, P(r | s, a) = {dist}, and no assignment of "
             f"rewards R(a, s, s', o) to the {len(m)} reachable (s', o) pairs reproduces it exactly; "
             "write_pomdp(..., reward='expected') writes E[r | s, a] instead")
-    # the default is the value of most pairs (ties: of most mass); the others are written per pair
-    score = np.bincount(pick, minlength=vals.size) + 0.5 * np.bincount(pick, weights=m / m.sum(), minlength=vals.size)
-    default = int(np.argmax(score))
+    return pick
+
+
+def _overrides(cells: np.ndarray, pick: np.ndarray, vals: np.ndarray, default: int) -> list:
+    """``[(s', o, value)]`` for the cells whose value is not the default (o None: every o of s')."""
     over: list = []
     for sp in np.unique(cells[:, 0]):  # one line per end state when its observations agree
         here = cells[:, 0] == sp
@@ -220,7 +252,7 @@ def _pair_rules(ddn, a, s, mass, vals, P, on_states, reward) -> tuple[float, lis
             over.append((int(sp), None, float(vals[vs[0]])))
         elif vs.size > 1:
             over += [(int(sp), int(o), float(vals[v])) for o, v in zip(cells[here, 1], pick[here]) if v != default]
-    return float(vals[default]), over
+    return over
 
 
 def _compact(per_pair: dict, nA: int, nS: int) -> tuple[RewardRule, ...]:

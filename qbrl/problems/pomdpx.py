@@ -1,7 +1,8 @@
 """POMDPX files (the XML format of APPL / SARSOP) in: a POMDPX file *is* a factored DDN.
 
-Parsed with the standard library's expat (DTDs refused), keeping each element's line, so every
-:class:`qbrl.ParseError` names the file, the line and what was expected. The mapping (docs/pomdpx.md):
+Parsed with the standard library's expat (DTDs refused; :mod:`qbrl.problems.pomdpx_tree`), keeping
+each element's line, so every :class:`qbrl.ParseError` names the file, the line and what was
+expected. The mapping (docs/pomdpx.md):
 a ``StateVar`` gives the slice-t state ``vnamePrev`` and its t+1 copy ``vnameCurr`` (``fullyObs`` is
 checked, then ignored); ``ActionVar`` (one or several), ``ObsVar`` and ``RewardVar`` their DDN
 variables; each ``CondProb`` a CPT whose axes are its ``Parent`` list then its ``Var``; the
@@ -21,13 +22,13 @@ import os
 import warnings
 from pathlib import Path
 from typing import NoReturn
-from xml.parsers import expat
 
 import numpy as np
 
 from ..errors import ModelError, ParseError
 from ..model import MAX_CPT_ENTRIES, DynamicDecisionNetwork
 from ..variables import MAX_VALUES, RENORM_TOL, SUM_TOL, Variable
+from .pomdpx_tree import Node, element_tree
 from .pomdpx_write import format_pomdpx, write_pomdpx
 
 __all__ = ["load_pomdpx", "parse_pomdpx", "format_pomdpx", "write_pomdpx", "MAX_FILE_BYTES"]
@@ -38,58 +39,6 @@ _SECTIONS = ("Description", "Discount", "Variable", "InitialStateBelief", "State
 _PREFIX = {"StateVar": "s", "ObsVar": "o", "ActionVar": "a"}
 
 
-class _Node:
-    """One XML element: tag, attributes, the line of its start tag, children, text and its line."""
-
-    def __init__(self, tag: str, attrib: dict, line: int):
-        self.tag, self.attrib, self.line, self.text_line = tag, attrib, line, line
-        self.children: list[_Node] = []
-        self.parts: list[str] = []
-
-    text = property(lambda self: "".join(self.parts))
-
-    def tokens(self) -> list[tuple[str, int]]:
-        """Whitespace-separated tokens of the text, each with its line."""
-        out, line = [], self.text_line
-        for chunk in self.text.split("\n"):
-            out += [(t, line) for t in chunk.split()]
-            line += 1
-        return out
-
-
-def _tree(data: bytes, path: str, *, encoding: str | None) -> _Node:
-    """The element tree of ``data`` with line numbers (expat; DTDs refused)."""
-    parser = expat.ParserCreate(encoding)
-    stack: list[_Node] = []
-    root: list[_Node] = []
-
-    def start(tag, attrib):
-        node = _Node(tag, attrib, parser.CurrentLineNumber)
-        (stack[-1].children if stack else root).append(node)
-        stack.append(node)
-
-    def chars(data):
-        if stack:
-            if not stack[-1].parts:
-                stack[-1].text_line = parser.CurrentLineNumber
-            stack[-1].parts.append(data)
-
-    def doctype(*_):
-        raise ParseError("DOCTYPE declarations are not allowed in a POMDPX file", path=path,
-                         line=parser.CurrentLineNumber, expected="a plain <pomdpx> document")
-
-    parser.StartElementHandler = start
-    parser.EndElementHandler = lambda tag: stack.pop()
-    parser.CharacterDataHandler = chars
-    parser.StartDoctypeDeclHandler = doctype
-    try:
-        parser.Parse(data, True)
-    except expat.ExpatError as exc:
-        raise ParseError(f"malformed XML: {expat.ErrorString(exc.code)}", path=path, line=exc.lineno,
-                         expected="a well-formed XML document") from None
-    return root[0]
-
-
 def load_pomdpx(path: str | os.PathLike) -> DynamicDecisionNetwork:
     """Read a POMDPX file into a DDN; the network is named after the file's stem."""
     p = Path(path)
@@ -98,12 +47,12 @@ def load_pomdpx(path: str | os.PathLike) -> DynamicDecisionNetwork:
     if (size := p.stat().st_size) > MAX_FILE_BYTES:
         raise ParseError(f"the file has {size} bytes, more than the {MAX_FILE_BYTES} qbrl reads", path=str(p),
                          expected="a POMDPX file")
-    return _Reader(_tree(p.read_bytes(), str(p), encoding=None), str(p), p.stem).network()
+    return _Reader(element_tree(p.read_bytes(), str(p), encoding=None), str(p), p.stem).network()
 
 
 def parse_pomdpx(text: str, *, path: str = "<string>", name: str = "pomdpx") -> DynamicDecisionNetwork:
     """Parse POMDPX text (``path`` only labels error messages)."""
-    return _Reader(_tree(text.encode("utf-8"), path, encoding="utf-8"), path, name).network()
+    return _Reader(element_tree(text.encode("utf-8"), path, encoding="utf-8"), path, name).network()
 
 
 def _float(text: str) -> float:
@@ -114,7 +63,7 @@ def _float(text: str) -> float:
 
 
 class _Reader:
-    def __init__(self, root: _Node, path: str, name: str):
+    def __init__(self, root: Node, path: str, name: str):
         self.root, self.path, self.name = root, path, name
         self.kind: dict[str, str] = {}  # name -> "state", "next", "action", "observation", "reward"
         self.values: dict[str, tuple[str, ...]] = {}
@@ -122,12 +71,12 @@ class _Reader:
         self.line: dict[str, int] = {}
         self.prev: dict[str, str] = {}  # t+1 name -> slice-t name
 
-    def fail(self, message: str, node: _Node | None = None, *, line: int | None = None,
+    def fail(self, message: str, node: Node | None = None, *, line: int | None = None,
              expected: str | None = None, text: str | None = None) -> NoReturn:
         at = line if line is not None else (node or self.root).line
         raise ParseError(message, path=self.path, line=at, text=text, expected=expected)
 
-    def child(self, node: _Node, tag: str) -> _Node:
+    def child(self, node: Node, tag: str) -> Node:
         found = [c for c in node.children if c.tag == tag]
         if len(found) != 1:
             what = f"a second <{tag}>" if found else f"no <{tag}>"
@@ -139,19 +88,38 @@ class _Reader:
         root = self.root
         if root.tag != "pomdpx":
             self.fail(f"the root element is <{root.tag}>", root, expected="<pomdpx>")
-        sections: dict[str, list[_Node]] = {t: [] for t in _SECTIONS}
-        for node in root.children:
+        sections = self.sections()
+        discount = self.discount(self.child(root, "Discount"))
+        variables = self.variables(self.child(root, "Variable"))
+        self.require_sections(sections)
+        belief = self.belief(sections["InitialStateBelief"])
+        parents, cpts = self.cond_probs(sections)
+        rewards = self.rewards(sections["RewardFunction"], parents, cpts)
+        try:
+            return DynamicDecisionNetwork(variables + rewards, parents, cpts, initial_belief=belief,
+                                          discount=discount, name=self.name)
+        except ModelError as exc:
+            self.fail(f"the file does not define a valid network: {exc}", root)
+
+    def sections(self) -> dict[str, list[Node]]:
+        """The root's children by tag; an unknown one is refused."""
+        sections: dict[str, list[Node]] = {t: [] for t in _SECTIONS}
+        for node in self.root.children:
             if node.tag not in sections:
                 self.fail(f"unknown element <{node.tag}>", node, expected=" or ".join(f"<{t}>" for t in _SECTIONS))
             sections[node.tag].append(node)
-        discount = self.discount(self.child(root, "Discount"))
-        variables = self.variables(self.child(root, "Variable"))
+        return sections
+
+    def require_sections(self, sections: dict[str, list[Node]]) -> None:
+        """The belief and transitions, and the observations and rewards when such variables exist."""
         kinds = set(self.kind.values())
         for tag in ("InitialStateBelief", "StateTransitionFunction") + ("ObsFunction",) * ("observation" in kinds) \
                 + ("RewardFunction",) * ("reward" in kinds):
             if not sections[tag]:
-                self.fail(f"missing <{tag}>", root, expected=f"a <{tag}> section")
-        belief = self.belief(sections["InitialStateBelief"])
+                self.fail(f"missing <{tag}>", self.root, expected=f"a <{tag}> section")
+
+    def cond_probs(self, sections: dict[str, list[Node]]) -> tuple[dict[str, list[str]], dict[str, np.ndarray]]:
+        """Parents and CPT of every next-state and observation variable, one CondProb each."""
         parents: dict[str, list[str]] = {}
         cpts: dict[str, np.ndarray] = {}
         for tag, kind in (("StateTransitionFunction", "next"), ("ObsFunction", "observation")):
@@ -162,21 +130,16 @@ class _Reader:
                 parents[var], cpts[var] = ps, table
             for var in (n for n, k in self.kind.items() if k == kind and n not in cpts):
                 self.fail(f"{tag} has no CondProb for {var!r}", sections[tag][0], expected=f"a CondProb with <Var>{var}</Var>")
-        rewards = self.rewards(sections["RewardFunction"], parents, cpts)
-        try:
-            return DynamicDecisionNetwork(variables + rewards, parents, cpts, initial_belief=belief,
-                                          discount=discount, name=self.name)
-        except ModelError as exc:
-            self.fail(f"the file does not define a valid network: {exc}", root)
+        return parents, cpts
 
-    def discount(self, node: _Node) -> float:
+    def discount(self, node: Node) -> float:
         value = _float(text := node.text.strip())
         if not 0.0 < value <= 1.0:
             self.fail("the discount is not a number in (0, 1]", node, text=text, expected="a number in (0, 1]")
         return value
 
     # ------------------------------------------------------------------ variables
-    def declare(self, name: str | None, kind: str, values: tuple, node: _Node) -> None:
+    def declare(self, name: str | None, kind: str, values: tuple, node: Node) -> None:
         if not name or len(name.split()) != 1:
             self.fail(f"<{node.tag}> needs a variable name", node, text=name, expected="a name without spaces")
         if name in self.kind or name == "null":
@@ -185,7 +148,7 @@ class _Reader:
         self.kind[name], self.values[name], self.line[name] = kind, values, node.line
         self.index[name] = {v: i for i, v in enumerate(values)}
 
-    def value_names(self, node: _Node) -> tuple[str, ...]:
+    def value_names(self, node: Node) -> tuple[str, ...]:
         found = [c for c in node.children if c.tag in ("ValueEnum", "NumValues")]
         if len(found) != 1:
             self.fail(f"<{node.tag}> needs one <ValueEnum> or <NumValues>", node, expected="its values")
@@ -203,7 +166,7 @@ class _Reader:
             self.fail("<NumValues> is not a count qbrl reads", el, text=text, expected=f"an integer in 1..{MAX_VALUES}")
         return tuple(f"{_PREFIX[node.tag]}{i}" for i in range(int(text)))
 
-    def variables(self, section: _Node) -> list[Variable]:
+    def variables(self, section: Node) -> list[Variable]:
         out: dict[str, list[Variable]] = {"state": [], "next": [], "action": [], "observation": []}
         for node in section.children:
             if node.tag == "RewardVar":
@@ -234,29 +197,39 @@ class _Reader:
         return [v for vs in out.values() for v in vs]
 
     # ------------------------------------------------------------------ functions
-    def header(self, node: _Node, tag: str, kinds: tuple[str, ...], parent_kinds: tuple[str, ...]):
+    def header(self, node: Node, tag: str, kinds: tuple[str, ...], parent_kinds: tuple[str, ...]):
         """``(var, parents, parameter node)`` of a CondProb or Func, checked."""
         if node.tag != (want := "Func" if tag == "RewardFunction" else "CondProb"):
             self.fail(f"<{tag}> holds <{node.tag}>", node, expected=f"<{want}> elements")
         var_node, par_node = self.child(node, "Var"), self.child(node, "Parent")
+        var = self.header_var(var_node, tag, kinds)
+        parents = self.header_parents(par_node, tag, var, parent_kinds)
+        param = self.child(node, "Parameter")
+        if param.attrib.get("type", "TBL") != "TBL":
+            self.fail(f"Parameter type {param.attrib['type']!r} is not supported", param,
+                      expected='type="TBL" (tables); decision-diagram parameters are not read')
+        return var, parents, param
+
+    def header_var(self, var_node: Node, tag: str, kinds: tuple[str, ...]) -> str:
+        """The one variable of ``<Var>``, of one of ``kinds``."""
         names = [t for t, _ in var_node.tokens()]
         if len(names) != 1 or self.kind.get(names[0]) not in kinds:
             allowed = [n for n, k in self.kind.items() if k in kinds]
             what = "unknown variable" if len(names) == 1 and names[0] not in self.kind else "wrong variable"
             self.fail(f"{what} in <Var> of {tag}", var_node, text=" ".join(names), expected=f"one of {allowed}")
+        return names[0]
+
+    def header_parents(self, par_node: Node, tag: str, var: str, parent_kinds: tuple[str, ...]) -> list[str]:
+        """The variables of ``<Parent>`` (``null``: none), distinct, of ``parent_kinds``, not ``var``."""
         parents = [t for t, _ in par_node.tokens() if par_node.text.split() != ["null"]]
         for p in parents:
-            if self.kind.get(p) not in parent_kinds or p == names[0] or parents.count(p) > 1:
+            if self.kind.get(p) not in parent_kinds or p == var or parents.count(p) > 1:
                 why = "repeated" if parents.count(p) > 1 else "unknown" if p not in self.kind else "not allowed"
-                allowed = [n for n, k in self.kind.items() if k in parent_kinds and n != names[0]]
-                self.fail(f"{why} parent {p!r} of {names[0]!r} in {tag}", par_node, expected=f"'null' or names among {allowed}")
-        param = self.child(node, "Parameter")
-        if param.attrib.get("type", "TBL") != "TBL":
-            self.fail(f"Parameter type {param.attrib['type']!r} is not supported", param,
-                      expected='type="TBL" (tables); decision-diagram parameters are not read')
-        return names[0], parents, param
+                allowed = [n for n, k in self.kind.items() if k in parent_kinds and n != var]
+                self.fail(f"{why} parent {p!r} of {var!r} in {tag}", par_node, expected=f"'null' or names among {allowed}")
+        return parents
 
-    def fill(self, param: _Node, axes: list[str], *, prob: bool) -> tuple[np.ndarray, np.ndarray]:
+    def fill(self, param: Node, axes: list[str], *, prob: bool) -> tuple[np.ndarray, np.ndarray]:
         """Apply the Entries in order: the table over ``axes`` and per row the line of the last
         ProbTable / ValueTable that wrote it (0: none)."""
         shape = tuple(len(self.values[a]) for a in axes)
@@ -269,18 +242,21 @@ class _Reader:
         if bad is not None:
             self.fail("<Parameter> needs <Entry> elements only", bad, text=bad.tag, expected="one or more <Entry>")
         for entry in param.children:
-            inst = self.child(entry, "Instance")
-            index, free = self.instance(inst, axes)
-            body = self.child(entry, "ProbTable" if prob else "ValueTable")
-            values = self.numbers(body, [axes[i] for i in free], prob=prob,
-                                  child=axes[-1] if prob and free and free[-1] == len(axes) - 1 else None)
-            sub = [len(self.values[a]) if i in free else 1 for i, a in enumerate(axes) if index[i] == -1]
-            pos = tuple(slice(None) if i == -1 else i for i in index)
-            table[pos] = values.reshape(sub)
-            rows[pos[:-1] if prob else pos] = body.line
+            self.fill_entry(entry, axes, table, rows, prob=prob)
         return table, rows
 
-    def instance(self, inst: _Node, axes: list[str]) -> tuple[list[int], list[int]]:
+    def fill_entry(self, entry: Node, axes: list[str], table: np.ndarray, rows: np.ndarray, *, prob: bool) -> None:
+        """Write one Entry into ``table`` (and its ProbTable / ValueTable's line into ``rows``)."""
+        index, free = self.instance(self.child(entry, "Instance"), axes)
+        body = self.child(entry, "ProbTable" if prob else "ValueTable")
+        child = axes[-1] if prob and free and free[-1] == len(axes) - 1 else None
+        values = self.numbers(body, [axes[i] for i in free], prob=prob, child=child)
+        sub = [len(self.values[a]) if i in free else 1 for i, a in enumerate(axes) if index[i] == -1]
+        pos = tuple(slice(None) if i == -1 else i for i in index)
+        table[pos] = values.reshape(sub)
+        rows[pos[:-1] if prob else pos] = body.line
+
+    def instance(self, inst: Node, axes: list[str]) -> tuple[list[int], list[int]]:
         """Per axis the value index (-1 for * and -) and the positions of the free (-) axes."""
         toks = inst.tokens()
         if len(toks) != len(axes):
@@ -301,32 +277,38 @@ class _Reader:
                           expected=f"one of {list(vals)[:8]}{' ...' if len(vals) > 8 else ''}, an index, * or -")
         return index, free
 
-    def numbers(self, body: _Node, free: list[str], *, prob: bool, child: str | None) -> np.ndarray:
+    def numbers(self, body: Node, free: list[str], *, prob: bool, child: str | None) -> np.ndarray:
         """The numbers of a ProbTable / ValueTable over the ``free`` axes (``child``: the free child)."""
         cards = [len(self.values[a]) for a in free]
         text = body.text.strip().lower()
         if prob and text in ("identity", "uniform"):
-            if text == "uniform" and child is not None:
-                return np.full(math.prod(cards), 1.0 / cards[-1])
-            if text == "uniform" or len(cards) != 2 or cards[0] != cards[1] or child is None:
-                need = "the child free (-)" if text == "uniform" else "one free (-) parent and the free child, of one size"
-                self.fail(f"{text!r} needs {need}", body, text=f"free axes {free}", expected="an Instance such as 'a - -'")
-            return np.eye(cards[0])
-        toks, out = body.tokens(), []
+            return self.named_table(body, text, free, cards, child)
+        toks = body.tokens()
         if len(toks) != math.prod(cards):
             self.fail(f"wrong number of entries in <{body.tag}>: {len(toks)} given", body,
                       expected=f"{math.prod(cards)} (the sizes of the free axes {free} multiplied)"
                       + (", 'identity' or 'uniform'" if prob else ""))
-        for tok, line in toks:
-            x = _float(tok)
-            if not math.isfinite(x) or prob and not 0.0 <= x <= 1.0:
-                why = "negative probability" if prob and x < 0 else "probability above 1" if prob and x > 1 else "not a number"
-                self.fail(f"{why} in <{body.tag}>", line=line, text=tok,
-                          expected="a probability in [0, 1]" if prob else "a finite number")
-            out.append(x)
-        return np.array(out)
+        return np.array([self.number(tok, line, body, prob=prob) for tok, line in toks])
 
-    def cond_prob(self, node: _Node, tag: str, kind: str) -> tuple[str, list[str], np.ndarray]:
+    def named_table(self, body: Node, text: str, free: list[str], cards: list[int], child: str | None) -> np.ndarray:
+        """``uniform`` (over the free child) or ``identity`` (a free parent and the free child, one size)."""
+        if text == "uniform" and child is not None:
+            return np.full(math.prod(cards), 1.0 / cards[-1])
+        if text == "uniform" or len(cards) != 2 or cards[0] != cards[1] or child is None:
+            need = "the child free (-)" if text == "uniform" else "one free (-) parent and the free child, of one size"
+            self.fail(f"{text!r} needs {need}", body, text=f"free axes {free}", expected="an Instance such as 'a - -'")
+        return np.eye(cards[0])
+
+    def number(self, tok: str, line: int, body: Node, *, prob: bool) -> float:
+        """One entry of ``body``: a finite number (a probability when ``prob``)."""
+        x = _float(tok)
+        if not math.isfinite(x) or prob and not 0.0 <= x <= 1.0:
+            why = "negative probability" if prob and x < 0 else "probability above 1" if prob and x > 1 else "not a number"
+            self.fail(f"{why} in <{body.tag}>", line=line, text=tok,
+                      expected="a probability in [0, 1]" if prob else "a finite number")
+        return x
+
+    def cond_prob(self, node: Node, tag: str, kind: str) -> tuple[str, list[str], np.ndarray]:
         if tag == "InitialStateBelief":
             var, parents, param = self.header(node, tag, ("state", "next"), ("state",))
             var = self.prev.get(var, var)
@@ -350,27 +332,37 @@ class _Reader:
             table = table / sums[..., None]
         return var, parents, table
 
-    def belief(self, sections: list[_Node]) -> np.ndarray:
+    def belief(self, sections: list[Node]) -> np.ndarray:
+        """The initial belief: the product of the InitialStateBelief CondProbs, one per state."""
+        states = [n for n, k in self.kind.items() if k == "state"]
+        factors = self.belief_factors(sections, states)
+        self.require_dag(states, {s: factors[s][0] for s in states}, sections[0])
+        ops = [x for s in states for x in (factors[s][1], [states.index(p) for p in factors[s][0] + [s]])]
+        return np.einsum(*ops, list(range(len(states))), optimize="greedy")
+
+    def belief_factors(self, sections: list[Node], states: list[str]) -> dict[str, tuple[list[str], np.ndarray]]:
+        """Per state, the parents and table of its one initial CondProb."""
         factors: dict[str, tuple[list[str], np.ndarray]] = {}
         for node in (n for sec in sections for n in sec.children):
             var, parents, table = self.cond_prob(node, "InitialStateBelief", "state")
             if var in factors:
                 self.fail(f"a second initial CondProb for {var!r}", node, expected="one CondProb per state")
             factors[var] = (parents, table)
-        states = [n for n, k in self.kind.items() if k == "state"]
         for s in (s for s in states if s not in factors):
             self.fail(f"InitialStateBelief has no CondProb for {s!r}", sections[0], expected=f"<Var>{s}</Var>")
+        return factors
+
+    def require_dag(self, states: list[str], parents: dict[str, list[str]], node: Node) -> None:
+        """Refuse initial CondProbs whose parents form a cycle."""
         done: set[str] = set()
         while len(done) < len(states):  # parents first; a cycle leaves states undone
-            ready = {s for s in states if s not in done and set(factors[s][0]) <= done}
+            ready = {s for s in states if s not in done and set(parents[s]) <= done}
             if not ready:
-                self.fail("the initial belief's CondProbs form a cycle", sections[0],
+                self.fail("the initial belief's CondProbs form a cycle", node,
                           text=" ".join(s for s in states if s not in done), expected="parents forming a DAG")
             done |= ready
-        ops = [x for s in states for x in (factors[s][1], [states.index(p) for p in factors[s][0] + [s]])]
-        return np.einsum(*ops, list(range(len(states))), optimize="greedy")
 
-    def rewards(self, sections: list[_Node], parents: dict, cpts: dict) -> list[Variable]:
+    def rewards(self, sections: list[Node], parents: dict, cpts: dict) -> list[Variable]:
         tables: dict[str, tuple[list[str], np.ndarray]] = {}
         for node in (n for sec in sections for n in sec.children):
             var, ps, param = self.header(node, "RewardFunction", ("reward",),

@@ -42,6 +42,7 @@ network, whose belief :mod:`qbrl.model` stores densely over the joint of the sta
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -94,6 +95,23 @@ def _fraction(name: str, x: Any) -> float:
     return float(x)
 
 
+def _positive(name: str, x: Any) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)) \
+            or not (math.isfinite(float(x)) and float(x) > 0):
+        raise ValueError(f"random DDN: {name} must be a positive number, got {x!r}")
+    return float(x)
+
+
+# option -> the words it accepts (the first is the default)
+_CHOICES = {"reward": ("dirichlet", "deterministic"), "parents": ("max", "uniform")}
+
+
+def _choice(name: str, x: Any) -> str:
+    if x not in _CHOICES[name]:
+        raise ValueError(f"random DDN: {name} must be {' or '.join(map(repr, _CHOICES[name]))}, got {x!r}")
+    return x
+
+
 def spec_string(**params: Any) -> str:
     """The canonical ``random:`` spec of these parameters (defaults left out)."""
     parts = []
@@ -102,6 +120,146 @@ def spec_string(**params: Any) -> str:
         if k in ("states", "obs", "max_parents", "seed") or (v != default and v is not None):
             parts.append(f"{k}={v}".replace(" ", ""))
     return "random:" + ",".join(parts)
+
+
+@dataclass(frozen=True)
+class _Params:
+    """The parameters of :func:`random_ddn_dict`, checked and normalised."""
+
+    n: int  # state variables
+    k: int  # observations
+    m: int  # max_parents
+    n_act: int
+    cards: list[int]
+    ocards: list[int]
+    c: float  # concentration
+    eps: float | None  # obs_noise
+    c_obs: float | None  # obs_concentration (None when equal to c)
+    mu: float  # mix
+    reward: str
+    parents: str
+    nr: int  # reward parents
+    rvals: tuple[float, ...]
+
+
+def _checked(states: Any, obs: Any, max_parents: Any, actions: Any, values: Any, obs_values: Any,
+             concentration: Any, obs_noise: Any, obs_concentration: Any, mix: Any, reward: Any, parents: Any,
+             reward_parents: Any, reward_values: Any) -> _Params:
+    """The parameters checked in this order (the first bad one is named), as :class:`_Params`."""
+    n, k = _count("states", states, 1, MAX_VARIABLES), _count("obs", obs, 1, MAX_VARIABLES)
+    m = _count("max_parents", max_parents, 1, MAX_VARIABLES + 1)
+    n_act = _count("actions", actions, 1, MAX_VALUES)
+    cards, ocards = _cards("values", values, n), _cards("obs_values", obs_values, k)
+    c = _positive("concentration", concentration)
+    eps = None if obs_noise is None else _fraction("obs_noise", obs_noise)
+    c_obs = None if obs_concentration is None else _positive("obs_concentration", obs_concentration)
+    if c_obs == c:
+        c_obs = None  # the same as leaving it out
+    if eps is not None and c_obs is not None:
+        raise ValueError("random DDN: obs_noise and obs_concentration exclude each other (obs_noise replaces "
+                         "the Dirichlet rows of the observations)")
+    mu = _fraction("mix", mix)
+    reward, parents = _choice("reward", reward), _choice("parents", parents)
+    nr = _reward_parents(reward_parents, m, n)
+    return _Params(n=n, k=k, m=m, n_act=n_act, cards=cards, ocards=ocards, c=c, eps=eps, c_obs=c_obs, mu=mu,
+                   reward=reward, parents=parents, nr=nr, rvals=_reward_values(reward_values))
+
+
+def _reward_parents(x: Any, m: int, n: int) -> int:
+    nr = min(2, m, n) if x is None else _count("reward_parents", x, 0)
+    if nr > min(m, n):
+        raise ValueError(f"random DDN: reward_parents must be at most min(max_parents, states) = {min(m, n)}, got {nr}")
+    return nr
+
+
+def _reward_values(x: Any) -> tuple[float, ...]:
+    rvals = tuple(float(v) for v in x)
+    if not rvals or len(set(rvals)) != len(rvals):
+        raise ValueError(f"random DDN: reward_values must be distinct numbers, got {x!r}")
+    return rvals
+
+
+def _names(p: _Params) -> tuple[list[str], list[str], dict[str, int]]:
+    """The slice-t states, the observations and every variable's number of values."""
+    S = [f"s{i}" for i in range(p.n)]
+    card = dict(zip(S, p.cards))
+    card.update({f"{s}'": p.cards[i] for i, s in enumerate(S)})
+    card["action"] = p.n_act
+    obs_names = [f"o{j}" for j in range(p.k)]
+    card.update(zip(obs_names, p.ocards))
+    return S, obs_names, card
+
+
+def _how_many(gen: np.random.Generator, p: _Params, top: int, least: int) -> int:
+    return top if p.parents == "max" else int(gen.integers(least, top + 1))
+
+
+def _draw_parents(gen: np.random.Generator, p: _Params, S: list[str], obs_names: list[str]) -> dict[str, list[str]]:
+    """The parents of every next state, observation and the reward, drawn in that order."""
+    par: dict[str, list[str]] = {}
+    for s in S:
+        pool = [x for x in S if x != s] + ["action"]
+        extra = _how_many(gen, p, min(p.m - 1, len(pool)), 0)
+        pick = sorted(gen.choice(len(pool), size=extra, replace=False).tolist())
+        chosen = {s} | {pool[j] for j in pick}
+        par[f"{s}'"] = [x for x in S if x in chosen] + (["action"] if "action" in chosen else [])
+    for o in obs_names:
+        cnt = _how_many(gen, p, min(p.m, p.n), 1)
+        pick = sorted(gen.choice(p.n, size=cnt, replace=False).tolist())
+        par[o] = [f"{S[j]}'" for j in pick]
+    pick = sorted(gen.choice(p.n, size=p.nr, replace=False).tolist())
+    par["reward"] = [S[j] for j in pick] + ["action"]
+    return par
+
+
+def _check_sizes(par: dict[str, list[str]], card: dict[str, int], n_rewards: int) -> None:
+    """Bound every CPT before drawing any."""
+    for v, ps in par.items():
+        size = math.prod(card[x] for x in ps) * (n_rewards if v == "reward" else card[v])
+        if size > MAX_CPT_ENTRIES:
+            raise ValueError(
+                f"random DDN: the CPT of {v!r} (parents {ps}) would have {size:.3g} entries, above the limit of "
+                f"{MAX_CPT_ENTRIES} ({8 * size / 2**30:.3g} GiB of floats); use fewer values or max_parents")
+
+
+def _draw_cpts(gen: np.random.Generator, p: _Params, par: dict[str, list[str]],
+               card: dict[str, int]) -> dict[str, np.ndarray]:
+    """The default CPTs: Dirichlet(c) rows, or one-hot rewards with ``reward="deterministic"``."""
+    cpts: dict[str, np.ndarray] = {}
+    d_reward = len(p.rvals)
+    for v, ps in par.items():
+        shape = tuple(card[x] for x in ps)
+        if v == "reward" and p.reward == "deterministic":
+            cpts[v] = np.eye(d_reward)[gen.integers(0, d_reward, size=shape)]
+        else:
+            d = d_reward if v == "reward" else card[v]
+            cpts[v] = gen.dirichlet(np.full(d, p.c), size=shape)
+    return cpts
+
+
+def _apply_knobs(gen: np.random.Generator, p: _Params, par: dict[str, list[str]], card: dict[str, int],
+                 cpts: dict[str, np.ndarray], S: list[str], obs_names: list[str]) -> None:
+    """The knobs: drawn after every default draw, so that the other CPTs are those without the knob."""
+    for o in obs_names if p.eps is not None or p.c_obs is not None else ():
+        shape, d = tuple(card[x] for x in par[o]), card[o]
+        if p.eps is not None:
+            cpts[o] = (1.0 - p.eps) * np.eye(d)[gen.integers(0, d, size=shape)] + p.eps / d
+        else:
+            cpts[o] = gen.dirichlet(np.full(d, p.c_obs), size=shape)
+    if p.mu > 0:
+        for s in S:
+            cpts[f"{s}'"] = (1.0 - p.mu) * cpts[f"{s}'"] + p.mu / card[s]
+
+
+def _label(p: _Params, seed: RngLike, values: Any, obs_values: Any, reward_parents: Any, discount: Any) -> str:
+    """The canonical spec of the network (``reward_values`` appended when not the default)."""
+    spec = spec_string(
+        states=p.n, obs=p.k, max_parents=p.m, seed=int(seed) if isinstance(seed, (int, np.integer)) else "rng",
+        values=values if isinstance(values, int) else p.cards,
+        obs_values=obs_values if isinstance(obs_values, int) else p.ocards, actions=p.n_act, concentration=p.c,
+        reward_parents=reward_parents, reward=p.reward, parents=p.parents, discount=discount, obs_noise=p.eps,
+        obs_concentration=p.c_obs, mix=p.mu)
+    return spec + ("" if p.rvals == _REWARD_VALUES else f",reward_values={list(p.rvals)}".replace(" ", ""))
 
 
 def random_ddn_dict(
@@ -125,97 +283,20 @@ def random_ddn_dict(
     name: str | None = None,
 ) -> dict[str, Any]:
     """The plain data of :func:`random_ddn` (input of ``DynamicDecisionNetwork.from_dict``)."""
-    n, k = _count("states", states, 1, MAX_VARIABLES), _count("obs", obs, 1, MAX_VARIABLES)
-    m = _count("max_parents", max_parents, 1, MAX_VARIABLES + 1)
-    n_act = _count("actions", actions, 1, MAX_VALUES)
-    cards, ocards = _cards("values", values, n), _cards("obs_values", obs_values, k)
-    if isinstance(concentration, bool) or not isinstance(concentration, (int, float, np.integer, np.floating)):
-        raise ValueError(f"random DDN: concentration must be a positive number, got {concentration!r}")
-    c = float(concentration)
-    if not (math.isfinite(c) and c > 0):
-        raise ValueError(f"random DDN: concentration must be a positive number, got {concentration!r}")
-    eps = None if obs_noise is None else _fraction("obs_noise", obs_noise)
-    c_obs = None
-    if obs_concentration is not None:
-        if isinstance(obs_concentration, bool) or not isinstance(obs_concentration, (int, float, np.integer, np.floating)) \
-                or not (math.isfinite(float(obs_concentration)) and float(obs_concentration) > 0):
-            raise ValueError(f"random DDN: obs_concentration must be a positive number, got {obs_concentration!r}")
-        c_obs = None if float(obs_concentration) == c else float(obs_concentration)
-    if eps is not None and c_obs is not None:
-        raise ValueError("random DDN: obs_noise and obs_concentration exclude each other (obs_noise replaces "
-                         "the Dirichlet rows of the observations)")
-    mu = _fraction("mix", mix)
-    if reward not in ("dirichlet", "deterministic"):
-        raise ValueError(f"random DDN: reward must be 'dirichlet' or 'deterministic', got {reward!r}")
-    if parents not in ("max", "uniform"):
-        raise ValueError(f"random DDN: parents must be 'max' or 'uniform', got {parents!r}")
-    nr = min(2, m, n) if reward_parents is None else _count("reward_parents", reward_parents, 0)
-    if nr > min(m, n):
-        raise ValueError(f"random DDN: reward_parents must be at most min(max_parents, states) = {min(m, n)}, got {nr}")
-    rvals = tuple(float(v) for v in reward_values)
-    if not rvals or len(set(rvals)) != len(rvals):
-        raise ValueError(f"random DDN: reward_values must be distinct numbers, got {reward_values!r}")
+    p = _checked(states, obs, max_parents, actions, values, obs_values, concentration, obs_noise,
+                 obs_concentration, mix, reward, parents, reward_parents, reward_values)
     gen = as_generator(seed)
-    S = [f"s{i}" for i in range(n)]
-    card = dict(zip(S, cards))
-    card.update({f"{s}'": cards[i] for i, s in enumerate(S)})
-    card["action"] = n_act
-    obs_names = [f"o{j}" for j in range(k)]
-    card.update(zip(obs_names, ocards))
-
-    def how_many(top: int, least: int) -> int:
-        return top if parents == "max" else int(gen.integers(least, top + 1))
-
-    par: dict[str, list[str]] = {}
-    for s in S:
-        pool = [x for x in S if x != s] + ["action"]
-        extra = how_many(min(m - 1, len(pool)), 0)
-        pick = sorted(gen.choice(len(pool), size=extra, replace=False).tolist())
-        chosen = {s} | {pool[j] for j in pick}
-        par[f"{s}'"] = [x for x in S if x in chosen] + (["action"] if "action" in chosen else [])
-    for o in obs_names:
-        cnt = how_many(min(m, n), 1)
-        pick = sorted(gen.choice(n, size=cnt, replace=False).tolist())
-        par[o] = [f"{S[j]}'" for j in pick]
-    pick = sorted(gen.choice(n, size=nr, replace=False).tolist())
-    par["reward"] = [S[j] for j in pick] + ["action"]
-
-    for v, ps in par.items():  # bound every CPT before drawing any
-        size = math.prod(card[p] for p in ps) * (len(rvals) if v == "reward" else card[v])
-        if size > MAX_CPT_ENTRIES:
-            raise ValueError(
-                f"random DDN: the CPT of {v!r} (parents {ps}) would have {size:.3g} entries, above the limit of "
-                f"{MAX_CPT_ENTRIES} ({8 * size / 2**30:.3g} GiB of floats); use fewer values or max_parents")
-    cpts: dict[str, np.ndarray] = {}
-    alpha = lambda d: np.full(d, c)  # noqa: E731
-    for v, ps in par.items():
-        shape = tuple(card[p] for p in ps)
-        if v == "reward" and reward == "deterministic":
-            cpts[v] = np.eye(len(rvals))[gen.integers(0, len(rvals), size=shape)]
-        else:
-            d = len(rvals) if v == "reward" else card[v]
-            cpts[v] = gen.dirichlet(alpha(d), size=shape)
-    # knobs: drawn after every default draw, so that the other CPTs are those without the knob
-    for o in obs_names if eps is not None or c_obs is not None else ():
-        shape, d = tuple(card[p] for p in par[o]), card[o]
-        if eps is not None:
-            cpts[o] = (1.0 - eps) * np.eye(d)[gen.integers(0, d, size=shape)] + eps / d
-        else:
-            cpts[o] = gen.dirichlet(np.full(d, c_obs), size=shape)
-    if mu > 0:
-        for s in S:
-            cpts[f"{s}'"] = (1.0 - mu) * cpts[f"{s}'"] + mu / card[s]
-    label = name if name is not None else spec_string(
-        states=n, obs=k, max_parents=m, seed=int(seed) if isinstance(seed, (int, np.integer)) else "rng",
-        values=values if isinstance(values, int) else cards, obs_values=obs_values if isinstance(obs_values, int)
-        else ocards, actions=n_act, concentration=c, reward_parents=reward_parents, reward=reward,
-        parents=parents, discount=discount, obs_noise=eps, obs_concentration=c_obs, mix=mu) + ("" if rvals == _REWARD_VALUES else f",reward_values={list(rvals)}".replace(" ", ""))
+    S, obs_names, card = _names(p)
+    par = _draw_parents(gen, p, S, obs_names)
+    _check_sizes(par, card, len(p.rvals))
+    cpts = _draw_cpts(gen, p, par, card)
+    _apply_knobs(gen, p, par, card, cpts, S, obs_names)
     return {
-        "name": label,
+        "name": name if name is not None else _label(p, seed, values, obs_values, reward_parents, discount),
         "states": {s: list(range(card[s])) for s in S},
-        "actions": {"action": [f"a{i}" for i in range(n_act)]},
+        "actions": {"action": [f"a{i}" for i in range(p.n_act)]},
         "observations": {o: list(range(card[o])) for o in obs_names},
-        "rewards": {"reward": list(rvals)},
+        "rewards": {"reward": list(p.rvals)},
         "parents": par,
         "cpts": cpts,
         "initial_belief": {s: np.full(card[s], 1.0 / card[s]) for s in S},

@@ -89,23 +89,8 @@ def _checked(*, bits: Any, noise: Any, mix: Any, layout: Any = "cube", cells: An
     if layout not in LAYOUTS:
         raise ValueError(f"search problem: layout must be one of {list(LAYOUTS)}, got {layout!r}")
     k = _int("bits", bits, 1, MAX_BITS)
-    if layout == "cube":
-        if cells is not None and (isinstance(cells, bool) or cells != 2**k):
-            raise ValueError(f"search problem: the cube layout has cells = 2^bits = {2**k}, got cells={cells!r} "
-                             "(leave cells out, or use layout=ring)")
-        n = 2**k
-    else:
-        if cells is None:
-            raise ValueError("search problem: layout=ring needs cells=N (the ring's number of cells)")
-        n = _int("cells", cells, 2, MAX_CELLS)
-        if k > math.ceil(math.log2(n)):
-            raise ValueError(f"search problem: bits={k} is more than the {math.ceil(math.log2(n))} bits of the "
-                             f"code of {n} cells")
-    a = _int("actions", actions, 2, n)
-    if a & (a - 1):
-        raise ValueError(f"search problem: actions must be a power of two, got {a}")
-    if n % a:
-        raise ValueError(f"search problem: actions={a} does not divide cells={n} into equal regions")
+    n = _cube_cells(k, cells) if layout == "cube" else _ring_cells(k, cells)
+    a = _actions(actions, n)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"search problem: seed must be an int >= 0, got {seed!r}")
     if isinstance(discount, bool) or not isinstance(discount, (int, float, np.integer, np.floating)) \
@@ -113,6 +98,35 @@ def _checked(*, bits: Any, noise: Any, mix: Any, layout: Any = "cube", cells: An
         raise ValueError(f"search problem: discount must be in (0, 1], got {discount!r}")
     return {"layout": layout, "cells": n, "bits": k, "noise": _number("noise", noise, 0.0, 0.5),
             "mix": _number("mix", mix, 0.0, 1.0), "actions": a, "seed": int(seed), "discount": float(discount)}
+
+
+def _cube_cells(k: int, cells: Any) -> int:
+    """The cube's 2^k cells (``cells``, if given, must say so)."""
+    if cells is not None and (isinstance(cells, bool) or cells != 2**k):
+        raise ValueError(f"search problem: the cube layout has cells = 2^bits = {2**k}, got cells={cells!r} "
+                         "(leave cells out, or use layout=ring)")
+    return 2**k
+
+
+def _ring_cells(k: int, cells: Any) -> int:
+    """The ring's ``cells``, required, with a code of at least ``k`` bits."""
+    if cells is None:
+        raise ValueError("search problem: layout=ring needs cells=N (the ring's number of cells)")
+    n = _int("cells", cells, 2, MAX_CELLS)
+    if k > math.ceil(math.log2(n)):
+        raise ValueError(f"search problem: bits={k} is more than the {math.ceil(math.log2(n))} bits of the "
+                         f"code of {n} cells")
+    return n
+
+
+def _actions(actions: Any, n: int) -> int:
+    """The number of probes: a power of two dividing the ``n`` cells into equal regions."""
+    a = _int("actions", actions, 2, n)
+    if a & (a - 1):
+        raise ValueError(f"search problem: actions must be a power of two, got {a}")
+    if n % a:
+        raise ValueError(f"search problem: actions={a} does not divide cells={n} into equal regions")
+    return a
 
 
 def search_spec(**params: Any) -> str:
@@ -144,8 +158,7 @@ def _reward(region: np.ndarray, n_actions: int) -> np.ndarray:
 def search_dict(**params: Any) -> dict[str, Any]:
     """The plain data of :func:`search_problem` (input of ``DynamicDecisionNetwork.from_dict``)."""
     p = _checked(**params)
-    k, n, a, eps, mu = p["bits"], p["cells"], p["actions"], p["noise"], p["mix"]
-    m = a.bit_length() - 1  # log2 A
+    k, a = p["bits"], p["actions"]
     out: dict[str, Any] = {
         "name": search_spec(**params),
         "actions": {"probe": [f"probe{i}" for i in range(a)]},
@@ -153,18 +166,29 @@ def search_dict(**params: Any) -> dict[str, Any]:
         "rewards": {"reward": [0.0, 1.0]},
         "discount": p["discount"],
     }
-    if p["layout"] == "cube":
-        xs = [f"x{j}" for j in range(k)]
-        region = np.arange(a).reshape((2,) * m)  # (2,)*m: the top m coordinates, x0 most significant
-        out.update({
-            "states": {x: [0, 1] for x in xs},
-            "parents": {**{f"{x}'": [x] for x in xs}, **{f"o{j}": [f"{x}'"] for j, x in enumerate(xs)},
-                        "reward": xs[:m] + ["probe"]},
-            "cpts": {**{f"{x}'": _flip(mu / 2) for x in xs}, **{f"o{j}": _flip(eps) for j in range(k)},
-                     "reward": _reward(region, a)},
-            "initial_belief": {x: [0.5, 0.5] for x in xs},
-        })
-        return out
+    out.update(_cube(p) if p["layout"] == "cube" else _ring(p))
+    return out
+
+
+def _cube(p: dict[str, Any]) -> dict[str, Any]:
+    """States, parents, CPTs and initial belief of the cube layout."""
+    k, a, eps, mu = p["bits"], p["actions"], p["noise"], p["mix"]
+    m = a.bit_length() - 1  # log2 A
+    xs = [f"x{j}" for j in range(k)]
+    region = np.arange(a).reshape((2,) * m)  # (2,)*m: the top m coordinates, x0 most significant
+    return {
+        "states": {x: [0, 1] for x in xs},
+        "parents": {**{f"{x}'": [x] for x in xs}, **{f"o{j}": [f"{x}'"] for j, x in enumerate(xs)},
+                    "reward": xs[:m] + ["probe"]},
+        "cpts": {**{f"{x}'": _flip(mu / 2) for x in xs}, **{f"o{j}": _flip(eps) for j in range(k)},
+                 "reward": _reward(region, a)},
+        "initial_belief": {x: [0.5, 0.5] for x in xs},
+    }
+
+
+def _ring(p: dict[str, Any]) -> dict[str, Any]:
+    """States, parents and CPTs of the ring layout (the initial belief is uniform by default)."""
+    k, n, a, eps, mu = p["bits"], p["cells"], p["actions"], p["noise"], p["mix"]
     cells = np.arange(n)
     trans = np.full((n, n), mu / n)  # (target, target')
     for step in (-1, 0, 1):
@@ -174,12 +198,11 @@ def search_dict(**params: Any) -> dict[str, Any]:
     for j in range(k):
         bit = (cells >> (width - 1 - j)) & 1  # (N,)
         obs[f"o{j}"] = _flip(eps)[bit]  # (target', o_j)
-    out.update({
+    return {
         "states": {"target": list(range(n))},
         "parents": {"target'": ["target"], **{o: ["target'"] for o in obs}, "reward": ["target", "probe"]},
         "cpts": {"target'": trans, **obs, "reward": _reward(cells // (n // a), a)},
-    })
-    return out
+    }
 
 
 def search_problem(*, bits: int, noise: float, mix: float, layout: str = "cube", cells: int | None = None,

@@ -4,7 +4,8 @@ See :mod:`qbrl.quantum.backends` for the executor protocol and what a round is; 
 what is Aer-specific: the circuits of a round with the beliefs as parameter sets (Aer's runtime
 parameter binding), outcomes read as counts, and a simulator that prepares each cached circuit
 once (assembly and Parameter positions) instead of in every job. That simulator overrides private
-Aer methods, so it is guarded (:func:`simulator_class`): on an untested qiskit-aer, or with
+Aer methods, so it is guarded (:func:`simulator_class`, in :mod:`qbrl.quantum.aer_fastpath` with
+the rest of the fast path and importable from here): on an untested qiskit-aer, or with
 ``QBRL_AER_FAST_PATH=0``, the stock ``AerSimulator`` runs instead, with the same counts. What an
 executor keeps between calls is bounded (:class:`SizedLRU`; docs/quantum.md).
 
@@ -24,16 +25,8 @@ ladders simulated.
 
 from __future__ import annotations
 
-import functools
-import inspect
 import math
-import os
-import re
-import time
-import warnings
 import weakref
-from collections import OrderedDict
-from collections.abc import Callable, Hashable
 from typing import Any
 
 import numpy as np
@@ -42,6 +35,17 @@ from ..compile import CompileCache
 from ..compile.targets import as_target
 from ..guards import check_grover_power, check_statevector_memory
 from ..rng import seed_int
+from .aer_fastpath import (  # the fast path's names stay importable from here
+    AER_BYTES_PER_INSTRUCTION,  # noqa: F401
+    ASSEMBLED_CACHE_BYTES,
+    FAST_PATH_ENV,
+    FAST_PATH_TESTED,
+    SizedLRU,
+    _assembling_simulator_class,
+    fast_path_enabled_by_env,  # noqa: F401
+    fast_path_problem,
+    simulator_class,
+)
 from .backends import AER_BASIS, SMALL_QUBITS, CircuitExecutor, JobInfo, decode_into
 
 __all__ = [
@@ -52,262 +56,10 @@ __all__ = [
 LADDER_QUBITS = 16  # ladder mode by default from this many qubits on (where simulation dominates)
 MAX_FIRST_DEPTH = 64  # a first ladder goes to k = ceil(1/sqrt(P̂)) at most this deep
 
-# --- the guarded fast path -------------------------------------------------------------------
-FAST_PATH_ENV = "QBRL_AER_FAST_PATH"  # "0" (or false/no/off): always Aer's stock AerSimulator
-FAST_PATH_TESTED = ((0, 17), (0, 18))  # qiskit-aer (major, minor) series the fast path is tested on
-# the private Aer methods and helpers the fast path calls or overrides, by parameter names
-_PRIVATE_SIGNATURES = {
-    "AerBackend._execute_circuits_job": ("self", "circuits", "parameter_binds", "run_options", "job_id",
-                                         "format_result"),
-    "AerBackend._convert_circuit_binds": ("self", "circuit", "binds", "idx_map"),
-    "AerBackend._convert_binds": ("self", "circuits", "parameter_binds", "idx_maps"),
-    "AerBackend._compile": ("self", "circuits", "run_options"),
-    "AerBackend._format_results": ("output",),
-    "AerSimulator._execute_circuits": ("self", "aer_circuits", "noise_model", "config"),
-    "aer_compiler.assemble_circuits": ("circuits", "basis_gates"),
-    "aer_compiler.generate_aer_config": ("circuits", "backend_options", "run_options"),
-}
-_WARNED = False  # the fallback warns once per process
-
-# --- what the executors keep (estimates, measured with qiskit 2.6 / qiskit-aer 0.18) ---------
-AER_BYTES_PER_INSTRUCTION = 800  # an assembled AerCircuit of u/cx gates (~740 B measured)
+# --- what the executor keeps (estimates, measured with qiskit 2.6 / qiskit-aer 0.18; the
+# simulator's assembled circuits: aer_fastpath.ASSEMBLED_CACHE_BYTES) -------------------------
 CIRCUIT_BYTES_PER_INSTRUCTION = 200  # a QuantumCircuit (~150 B measured)
-ASSEMBLED_CACHE_BYTES = 48 * 2**20  # the simulator's assembled circuits: ~60k instructions
 LADDER_CACHE_BYTES = 64 * 2**20  # the ladder circuits an AerExecutor keeps: ~330k instructions
-
-
-def _installed_version() -> str:
-    import qiskit_aer
-
-    return str(getattr(qiskit_aer, "__version__", "unknown"))
-
-
-def _signature_problem() -> str | None:
-    """Why the private Aer API the fast path relies on differs from the tested one, or None."""
-    try:
-        from qiskit_aer import AerSimulator
-        from qiskit_aer.backends import aer_compiler
-        from qiskit_aer.backends.aerbackend import AerBackend, AerConfig
-    except ImportError as exc:  # a module moved
-        return f"cannot import Aer's internals ({exc})"
-    owners = {"AerBackend": AerBackend, "AerSimulator": AerSimulator, "aer_compiler": aer_compiler}
-    found = tuple(getattr(owners[name.split(".")[0]], name.split(".")[1], None) for name in _PRIVATE_SIGNATURES)
-    return _check_signatures(found, hasattr(AerConfig, "GLOBAL_PHASE_POS"))
-
-
-@functools.lru_cache(maxsize=8)
-def _check_signatures(found: tuple, has_phase_pos: bool) -> str | None:
-    """:func:`_signature_problem` for the functions ``found`` (cached per set of functions)."""
-    for (name, params), fn in zip(_PRIVATE_SIGNATURES.items(), found):
-        if fn is None:
-            return f"{name} is missing"
-        try:
-            got = tuple(inspect.signature(fn).parameters)
-        except (TypeError, ValueError):
-            return f"{name} has no readable signature"
-        if got != params:
-            return f"{name} takes {got}, the fast path was written for {params}"
-    if not has_phase_pos:
-        return "AerConfig.GLOBAL_PHASE_POS is missing"
-    return None
-
-
-def fast_path_problem() -> str | None:
-    """Why the fast path cannot be used with the installed qiskit-aer (None: it can).
-
-    The fast path (:func:`_assembling_simulator_class`) overrides private ``AerBackend`` methods,
-    so it is used only on the qiskit-aer series in :data:`FAST_PATH_TESTED` and only when those
-    methods have the parameters it was written for (checked with :func:`inspect.signature`).
-    """
-    version = _installed_version()
-    m = re.match(r"(\d+)\.(\d+)", version)
-    if m is None or (int(m[1]), int(m[2])) not in FAST_PATH_TESTED:
-        tested = ", ".join(f"{a}.{b}" for a, b in FAST_PATH_TESTED)
-        return f"qiskit-aer {version} is outside the series the fast path is tested on ({tested})"
-    why = _signature_problem()
-    return None if why is None else f"qiskit-aer {version}: {why}"
-
-
-def fast_path_enabled_by_env() -> bool:
-    """False when :data:`FAST_PATH_ENV` is "0", "false", "no" or "off" (any case)."""
-    return os.environ.get(FAST_PATH_ENV, "1").strip().lower() not in ("0", "false", "no", "off")
-
-
-def simulator_class():
-    """The simulator class an :class:`AerExecutor` builds: the fast path when it is usable,
-    else Aer's stock ``AerSimulator`` (same counts for the same seed, slower on small circuits).
-
-    ``QBRL_AER_FAST_PATH=0`` chooses the stock class silently; an untested or changed
-    qiskit-aer chooses it with one ``UserWarning`` per process.
-    """
-    from qiskit_aer import AerSimulator
-
-    if not fast_path_enabled_by_env():
-        return AerSimulator
-    why = fast_path_problem()
-    if why is None:
-        return _assembling_simulator_class()
-    global _WARNED
-    if not _WARNED:
-        _WARNED = True
-        warnings.warn(f"qbrl: {why}; using the stock AerSimulator (same results, slower on small "
-                      f"circuits). Set {FAST_PATH_ENV}=0 to choose it without this warning.",
-                      UserWarning, stacklevel=3)
-    return AerSimulator
-
-
-class SizedLRU:
-    """A least-recently-used map bounded by the summed ``size(value)`` (an estimate in bytes).
-
-    Inserting evicts the oldest entries until the total is within ``max_bytes``; the newest entry
-    always stays, even alone above the bound (it is the one in use). ``hits``/``misses`` count
-    :meth:`get` calls, for tests and benchmarks.
-    """
-
-    def __init__(self, max_bytes: int, size: Callable[[Any], int]) -> None:
-        if isinstance(max_bytes, bool) or not isinstance(max_bytes, int) or max_bytes < 0:
-            raise ValueError(f"max_bytes must be a non-negative int, got {max_bytes!r}")
-        self.max_bytes, self._size = max_bytes, size
-        self._data: OrderedDict[Hashable, tuple[Any, int]] = OrderedDict()
-        self.nbytes = 0
-        self.hits = self.misses = self.evictions = 0
-
-    def get(self, key: Hashable) -> Any:
-        entry = self._data.get(key)
-        if entry is None:
-            self.misses += 1
-            return None
-        self._data.move_to_end(key)
-        self.hits += 1
-        return entry[0]
-
-    def put(self, key: Hashable, value: Any) -> None:
-        old = self._data.pop(key, None)
-        if old is not None:
-            self.nbytes -= old[1]
-        n = int(self._size(value))
-        self._data[key] = (value, n)
-        self.nbytes += n
-        while self.nbytes > self.max_bytes and len(self._data) > 1:
-            _, (_, m) = self._data.popitem(last=False)
-            self.nbytes -= m
-            self.evictions += 1
-
-    def pop(self, key: Hashable) -> None:
-        old = self._data.pop(key, None)
-        if old is not None:
-            self.nbytes -= old[1]
-
-    def clear(self) -> None:
-        self._data.clear()
-        self.nbytes = 0
-
-    def __len__(self) -> int:
-        return len(self._data)
-
-    def __contains__(self, key: Hashable) -> bool:
-        return key in self._data
-
-    def __repr__(self) -> str:
-        return f"SizedLRU(entries={len(self)}, nbytes={self.nbytes}, max_bytes={self.max_bytes})"
-
-
-@functools.cache
-def _assembling_simulator_class():
-    """``AerSimulator`` that converts each circuit to Aer's form once, not in every job.
-
-    Aer's ``run`` re-assembles every circuit (QuantumCircuit -> AerCircuit) in every job, which
-    costs about 2 ms per small circuit, more than simulating it. Our circuits are immutable and
-    cached (:class:`qbrl.compile.CompileCache`), so the assembled form is kept per circuit object
-    (in a :class:`SizedLRU` of ``cache_bytes``, default :data:`ASSEMBLED_CACHE_BYTES`) and only
-    the parameter sets and the seed change between jobs. Jobs with a noise model, or anything
-    unusual, take Aer's own path. This copies the steps of Aer's private ``_execute_circuits_job``
-    (qiskit-aer 0.17-0.18, :data:`FAST_PATH_TESTED`); :func:`simulator_class` uses it only where
-    :func:`fast_path_problem` finds nothing, and tests/test_aer_fastpath.py checks that its
-    counts equal the stock simulator's bit for bit.
-    """
-    import datetime
-
-    from qiskit.circuit import ParameterExpression
-    from qiskit_aer import AerSimulator
-    from qiskit_aer.backends.aer_compiler import assemble_circuits, generate_aer_config
-    from qiskit_aer.backends.aerbackend import AerConfig
-
-    def assembled_size(entry) -> int:
-        return 512 + AER_BYTES_PER_INSTRUCTION * len(entry[0].data)
-
-    def slots_size(entry) -> int:
-        return 256 + 128 * len(entry[1])
-
-    class AssemblingAerSimulator(AerSimulator):
-        def __init__(self, *args, cache_bytes: int = ASSEMBLED_CACHE_BYTES, **kwargs):
-            super().__init__(*args, **kwargs)
-            # id(circuit) -> (circuit, AerCircuit, idx_map); the circuit is held so its id stays its own
-            self._qbrl_assembled = SizedLRU(cache_bytes, assembled_size)
-            # id(circuit) -> (circuit, [(position, Parameter or expression)])
-            self._qbrl_params = SizedLRU(max(cache_bytes // 16, 1 << 20), slots_size)
-
-        def _convert_circuit_binds(self, circuit, binds, idx_map):
-            # Aer walks every instruction of every circuit in every job to find the Parameters;
-            # the positions are fixed per (cached) circuit, so find them once.
-            entry = self._qbrl_params.get(id(circuit))
-            if entry is None or entry[0] is not circuit:
-                slots = [((AerConfig.GLOBAL_PHASE_POS, -1), circuit.global_phase)]
-                for index, instruction in enumerate(circuit.data):
-                    if instruction.operation.is_parameterized():
-                        for bind_pos, param in enumerate(instruction.operation.params):
-                            slots.append(((idx_map[index] if idx_map else index, bind_pos), param))
-                slots = [(pos, prm) for pos, prm in slots
-                         if isinstance(prm, ParameterExpression) and prm.parameters]
-                entry = (circuit, slots)
-                self._qbrl_params.put(id(circuit), entry)
-            out = []
-            n_rows = len(next(iter(binds.values()))) if binds else 0
-            for pos, prm in entry[1]:
-                if prm in binds:
-                    out.append([pos, binds[prm]])
-                else:  # an expression of the belief Parameters: bound row by row, as Aer does
-                    rows = [{q: binds[q][i] for q in prm.parameters & binds.keys()} for i in range(n_rows)]
-                    out.append([pos, [float(prm.bind(r)) for r in rows]])
-            return out
-
-        def _execute_circuits_job(self, circuits, parameter_binds, run_options, job_id="", format_result=True):
-            if (getattr(self.options, "noise_model", None) is not None or run_options.get("noise_model") is not None
-                    or self._target is not None or len({id(c) for c in circuits}) != len(circuits)):
-                return super()._execute_circuits_job(circuits, parameter_binds, run_options, job_id, format_result)
-            start = time.time()
-            aer_circuits, idx_maps = [], []
-            for c in circuits:
-                entry = self._qbrl_assembled.get(id(c))
-                if entry is None or entry[0] is not c:
-                    compiled, _ = self._compile([c], **run_options)
-                    (ac,), (im,) = assemble_circuits(compiled)
-                    entry = (c, ac, im)
-                    self._qbrl_assembled.put(id(c), entry)
-                aer_circuits.append(entry[1])
-                idx_maps.append(entry[2])
-            if parameter_binds:
-                run_options["parameterizations"] = self._convert_binds(circuits, parameter_binds, idx_maps)
-            elif any(c.parameters for c in circuits):
-                return super()._execute_circuits_job(circuits, parameter_binds, run_options, job_id, format_result)
-            for i, ac in enumerate(aer_circuits):
-                ac.circ_id = i
-            config = generate_aer_config(circuits, self.options, **run_options)
-            metadata = {i: c.metadata for i, c in enumerate(circuits)}
-            output = self._execute_circuits(aer_circuits, None, config)
-            if not isinstance(output, dict):
-                raise RuntimeError("Aer simulation terminated without returning valid output")
-            output["job_id"] = job_id
-            output["date"] = datetime.datetime.now().isoformat()
-            output["backend_name"] = self.name
-            output["backend_version"] = self.configuration().backend_version
-            for result in output["results"]:
-                if "header" in result:
-                    result["header"]["metadata"] = metadata[result.pop("circ_id")]
-            output["time_taken"] = time.time() - start
-            return self._format_results(output) if format_result else output
-
-    return AssemblingAerSimulator
 
 
 class AerExecutor(CircuitExecutor):
@@ -324,9 +76,11 @@ class AerExecutor(CircuitExecutor):
 
     def __init__(self, *, threads: int | None = None, target: Any = None, opt: int = 1,
                  cache: CompileCache | None = None, memory_limit: Any = None, ladder: bool | None = None,
-                 cache_bytes: int | None = None, **options: Any) -> None:
+                 cache_bytes: int | None = None, label: str | None = None, **options: Any) -> None:
         super().__init__(target=list(AER_BASIS) if target is None else target, opt=opt, cache=cache,
                          memory_limit=memory_limit)
+        if label is not None:
+            self.label = label
         self.threads = threads
         # fusion merges gates for wide circuits; on the small ones it costs more than it saves
         self._options = dict(options)
@@ -361,7 +115,11 @@ class AerExecutor(CircuitExecutor):
             return self._run_counts(groups, gen)
         if all(lad):
             return self._run_ladder(groups, tpls, gen)
-        out: list = [None] * len(groups)  # mixed widths: each part its own way
+        return self._run_mixed(groups, tpls, lad, gen)
+
+    def _run_mixed(self, groups, tpls, lad, gen):
+        """Mixed widths: the groups by counts first, then those by ladder, each part its own way."""
+        out: list = [None] * len(groups)
         pubs, sim = 0, 0.0
         for flag in (False, True):
             idx = [i for i, f in enumerate(lad) if f == flag]
@@ -374,7 +132,36 @@ class AerExecutor(CircuitExecutor):
             sim += info.simulation_s
         return out, JobInfo(pubs=pubs, simulation_s=sim)
 
+    def _simulate(self, groups, circuits, *, shots: int, threads: int, gen, **kw):
+        """One Aer job of ``circuits`` seeded from ``gen``: ``(result, simulation seconds)``; a
+        failure names the groups' circuits."""
+        check_statevector_memory(max(c.num_qubits for c in circuits), limit=self.memory_limit)  # guard
+        try:
+            result = self.simulator.run(circuits, shots=shots, seed_simulator=seed_int(gen),
+                                        max_parallel_threads=threads, **kw).result()
+        except Exception as exc:  # surface backend failures with the circuits named
+            raise self._fail(groups, exc) from exc
+        if not result.success:
+            raise self._fail(groups, result.status)
+        return result, float(result.metadata.get("time_taken_execute", 0.0) or 0.0)
+
+    # --- ladder mode ---------------------------------------------------------------------------
+
     def _run_ladder(self, groups, tpls, gen):
+        keys, need, first = self._ladder_needs(groups, tpls)
+        circuits, binds, order = self._ladder_jobs(groups, tpls, need, first)
+        rows, sim_s = self._simulate_ladders(groups, circuits, binds, order, gen)
+        out = []
+        for g, tpl, key in zip(groups, tpls, keys):
+            cdf = self._ladders[key][g.k]
+            ints = np.minimum(np.searchsorted(cdf, gen.random(g.shots), side="right"), cdf.size - 1)
+            accept, vals = tpl.decode(ints.astype(np.int64))
+            out.append((np.asarray(accept, dtype=bool), np.asarray(vals, dtype=np.int64)))
+        return out, JobInfo(pubs=rows, simulation_s=sim_s)
+
+    def _ladder_needs(self, groups, tpls):
+        """``(keys, need, first)``: each group's ladder key (template, belief), the deepest k per
+        key that its saved ladder lacks, and the first group of each key."""
         keys = []
         need: dict[tuple, int] = {}
         first: dict[tuple, int] = {}
@@ -385,16 +172,26 @@ class AerExecutor(CircuitExecutor):
             have = self._ladders.get(key)
             if have is None or len(have) <= g.k:
                 need[key] = max(need.get(key, 0), g.k)
+        return keys, need, first
+
+    def _ladder_depth(self, key, k: int, query) -> int:
+        """How deep the ladder of ``key`` is simulated to reach ``k``: a first one as deep as
+        exponential search usually reaches, ~1/sqrt(P̂); a later one at least twice as deep."""
+        have = self._ladders.get(key)
+        if have is not None:
+            return max(k, 2 * (len(have) - 1))
+        p = query.p_estimate
+        hint = min(math.ceil(1.0 / math.sqrt(p)), MAX_FIRST_DEPTH) if p and p > 0 else 0
+        return max(k, hint)
+
+    def _ladder_jobs(self, groups, tpls, need, first):
+        """``(circuits, parameter rows per circuit, [(key, depth)] per circuit)``: one ladder
+        circuit per (template, depth), the beliefs of its keys as its parameter rows."""
         circuits, binds, order = [], [], []
         by_depth: dict[tuple, int] = {}
         for key, k in need.items():
-            have = self._ladders.get(key)
-            if have is None:  # first ladder: as deep as exponential search usually reaches, ~1/sqrt(P̂)
-                p = groups[first[key]].query.p_estimate
-                hint = min(math.ceil(1.0 / math.sqrt(p)), MAX_FIRST_DEPTH) if p and p > 0 else 0
-                depth = max(k, hint)
-            else:
-                depth = max(k, 2 * (len(have) - 1))
+            query = groups[first[key]].query
+            depth = self._ladder_depth(key, k, query)
             tpl = tpls[first[key]]
             ck = (id(tpl), depth)
             if ck not in by_depth:
@@ -405,46 +202,27 @@ class AerExecutor(CircuitExecutor):
             c = by_depth[ck]
             order[c].append((key, depth))
             if tpl.B.num_parameters:
-                binds[c].append(self._parameter_rows(tpl, [groups[first[key]].query])[0])
-        sim_s, rows = 0.0, 0
-        if circuits:
-            check_statevector_memory(max(c.num_qubits for c in circuits), limit=self.memory_limit)  # guard
-            kw = {}
-            if any(len(b) for b in binds):
-                kw["parameter_binds"] = [
-                    {p: [row[j] for row in b] for j, p in enumerate(circ.parameters)} if b else {}
-                    for circ, b in zip(circuits, binds)]
-            threads = self.threads if self.threads else 0
-            try:
-                result = self.simulator.run(circuits, shots=1, seed_simulator=seed_int(gen),
-                                            max_parallel_threads=threads, **kw).result()
-            except Exception as exc:
-                raise self._fail(groups, exc) from exc
-            if not result.success:
-                raise self._fail(groups, result.status)
-            sim_s = float(result.metadata.get("time_taken_execute", 0.0) or 0.0)
-            exp = 0
-            for members in order:
-                for key, depth in members:
-                    data = result.data(exp)
-                    cdfs = []
-                    for j in range(depth + 1):
-                        p = np.asarray(data[f"k{j}"], dtype=float)
-                        cdf = np.cumsum(p)
-                        if not abs(cdf[-1] - 1.0) < 1e-6:
-                            raise RuntimeError(f"aer ladder: probabilities at k={j} sum to {cdf[-1]!r}")
-                        cdf /= cdf[-1]
-                        cdfs.append(cdf)
-                    self._ladders[key] = cdfs
-                    exp += 1
-                    rows += 1
-        out: list = [None] * len(groups)
-        for i, (g, tpl, key) in enumerate(zip(groups, tpls, keys)):
-            cdf = self._ladders[key][g.k]
-            ints = np.minimum(np.searchsorted(cdf, gen.random(g.shots), side="right"), cdf.size - 1)
-            accept, vals = tpl.decode(ints.astype(np.int64))
-            out[i] = (np.asarray(accept, dtype=bool), np.asarray(vals, dtype=np.int64))
-        return out, JobInfo(pubs=rows, simulation_s=sim_s)
+                binds[c].append(self._parameter_rows(tpl, [query])[0])
+        return circuits, binds, order
+
+    def _simulate_ladders(self, groups, circuits, binds, order, gen):
+        """Simulate the ladder circuits (one shot each: only the saved distributions are read) and
+        keep each key's cdf per k; ``(experiments, simulation seconds)``."""
+        if not circuits:
+            return 0, 0.0
+        kw = {}
+        if any(len(b) for b in binds):
+            kw["parameter_binds"] = [
+                {p: [row[j] for row in b] for j, p in enumerate(circ.parameters)} if b else {}
+                for circ, b in zip(circuits, binds)]
+        result, sim_s = self._simulate(groups, circuits, shots=1, threads=self.threads if self.threads else 0,
+                                       gen=gen, **kw)
+        exp = 0
+        for members in order:
+            for key, depth in members:
+                self._ladders[key] = _saved_cdfs(result.data(exp), depth)
+                exp += 1
+        return exp, sim_s
 
     def _ladder_circuit(self, tpl, depth: int):
         """B, then ``depth`` times G, saving the measured qubits' probabilities ("k0".."k{depth}")
@@ -468,47 +246,71 @@ class AerExecutor(CircuitExecutor):
         self._ladder_cache.put(key, (weakref.ref(tpl), qc))
         return qc
 
+    # --- counts --------------------------------------------------------------------------------
+
     def _run_counts(self, groups, gen):
         merged = self._merge(groups)
-        circuits, binds, counts_rows = [], [], []
+        circuits, binds, counts_rows = _counts_job(merged)
         need = max(g.shots for g in groups)
-        for _tpl, circ, table, _members in merged:
-            circuits.append(circ)
-            if table is None:
-                binds.append({})
-                counts_rows.append(1)
-            else:
-                binds.append({p: table[:, j].tolist() for j, p in enumerate(circ.parameters)})
-                counts_rows.append(table.shape[0])
         wide = max(c.num_qubits for c in circuits) >= SMALL_QUBITS
-        threads = self.threads if self.threads else (0 if wide else 1)
         kw = {"parameter_binds": binds} if any(binds) else {}
-        check_statevector_memory(max(c.num_qubits for c in circuits), limit=self.memory_limit)  # guard
-        try:
-            if not wide and "fusion_enable" not in self._options:
-                kw["fusion_enable"] = False  # measured: fusion's set-up dominates small circuits
-            result = self.simulator.run(circuits, shots=need, seed_simulator=seed_int(gen),
-                                        max_parallel_threads=threads, **kw).result()
-        except Exception as exc:  # surface backend failures with the circuits named
-            raise self._fail(groups, exc) from exc
-        if not result.success:
-            raise self._fail(groups, result.status)
-        sim_s = float(result.metadata.get("time_taken_execute", 0.0) or 0.0)
+        if not wide and "fusion_enable" not in self._options:
+            kw["fusion_enable"] = False  # measured: fusion's set-up dominates small circuits
+        result, sim_s = self._simulate(groups, circuits, shots=need,
+                                       threads=self.threads if self.threads else (0 if wide else 1), gen=gen, **kw)
         out: list = [None] * len(groups)
         exp = 0
         for (tpl, _circ, _table, members), n_rows in zip(merged, counts_rows):
-            want: dict[int, int] = {}
-            for i, row in members:
-                want[row] = max(want.get(row, 0), groups[i].shots)
-            ints = []
-            for row in range(n_rows):
-                data = result.results[exp + row].data.counts
-                keys = np.fromiter((int(k, 16) for k in data), dtype=np.int64, count=len(data))
-                cnt = np.fromiter(data.values(), dtype=np.int64, count=len(data))
-                take = gen.multivariate_hypergeometric(cnt, want.get(row, 0)) if want.get(row, 0) < need else cnt
-                shots = np.repeat(keys, take)
-                gen.shuffle(shots)
-                ints.append(shots)
+            want = _shots_wanted(groups, members)
+            ints = [_row_shots(result.results[exp + row].data.counts, want.get(row, 0), need, gen)
+                    for row in range(n_rows)]
             exp += n_rows
             decode_into(out, groups, tpl, members, ints)
         return out, JobInfo(pubs=sum(counts_rows), simulation_s=sim_s)
+
+
+def _saved_cdfs(data, depth: int) -> list[np.ndarray]:
+    """The cdfs of a ladder's saved distributions "k0".."k{depth}" (each checked to sum to 1)."""
+    cdfs = []
+    for j in range(depth + 1):
+        p = np.asarray(data[f"k{j}"], dtype=float)
+        cdf = np.cumsum(p)
+        if not abs(cdf[-1] - 1.0) < 1e-6:
+            raise RuntimeError(f"aer ladder: probabilities at k={j} sum to {cdf[-1]!r}")
+        cdf /= cdf[-1]
+        cdfs.append(cdf)
+    return cdfs
+
+
+def _counts_job(merged):
+    """``(circuits, parameter binds, rows per circuit)`` of a counts job: a circuit without
+    parameters binds ``{}`` and is one row."""
+    circuits, binds, counts_rows = [], [], []
+    for _tpl, circ, table, _members in merged:
+        circuits.append(circ)
+        if table is None:
+            binds.append({})
+            counts_rows.append(1)
+        else:
+            binds.append({p: table[:, j].tolist() for j, p in enumerate(circ.parameters)})
+            counts_rows.append(table.shape[0])
+    return circuits, binds, counts_rows
+
+
+def _shots_wanted(groups, members) -> dict[int, int]:
+    """The most shots a group of ``members`` wants of each parameter row."""
+    want: dict[int, int] = {}
+    for i, row in members:
+        want[row] = max(want.get(row, 0), groups[i].shots)
+    return want
+
+
+def _row_shots(counts, want: int, need: int, gen) -> np.ndarray:
+    """One parameter row's shots as integers in a random order: all ``need`` of its ``counts``, or
+    ``want`` of them drawn without replacement when fewer are wanted."""
+    keys = np.fromiter((int(k, 16) for k in counts), dtype=np.int64, count=len(counts))
+    cnt = np.fromiter(counts.values(), dtype=np.int64, count=len(counts))
+    take = gen.multivariate_hypergeometric(cnt, want) if want < need else cnt
+    shots = np.repeat(keys, take)
+    gen.shuffle(shots)
+    return shots

@@ -1,7 +1,8 @@
 """Executors: what runs one round of grouped attempts. Each group is (query, k, belief, shots).
 
 An executor is a settings object behind the :class:`Executor` protocol: built once (names are
-resolved by :func:`make_executor`, at the edge), then handed every round with the caller's rng.
+resolved by :func:`qbrl.quantum.make_executor` from :data:`qbrl.quantum.registry.BACKENDS`, at the
+edge), then handed every round with the caller's rng.
 
 - :class:`IdealExecutor` (``"ideal"``): no circuits. Acceptance per shot is
   Bernoulli(sin²((2k+1)θ)) with sin²θ the exact P(e); accepted values come from the exact
@@ -44,14 +45,13 @@ from .costs import acceptance_probability
 
 __all__ = [
     "Group", "Executor", "IdealExecutor", "CircuitExecutor", "SamplerExecutor",
-    "StatevectorExecutor", "make_executor", "AER_BASIS", "BACKENDS", "JobInfo",
+    "StatevectorExecutor", "AER_BASIS", "JobInfo",
 ]
 
 # Aer executes the circuits transpiled to its native u + cx (the same unitaries as the cx, rz, sx,
 # x circuits that resources are reported in, with about half the instructions to simulate)
 AER_BASIS = ("cx", "u")
 SMALL_QUBITS = 16  # below this width Aer runs single-threaded unless threads= is given
-BACKENDS = ("aer", "aer-mps", "ideal", "statevector")
 
 
 class Group:
@@ -291,68 +291,3 @@ class StatevectorExecutor(SamplerExecutor):
         from qiskit.primitives import StatevectorSampler
 
         return StatevectorSampler(seed=gen.spawn(1)[0])
-
-
-def make_executor(backend: Any = "aer", *, target: Any = None, opt: int = 1, threads: int | None = None,
-                  cache: CompileCache | None = None, memory_limit: Any = None, options: Any = None) -> Executor:
-    """An executor for ``backend``: "aer", "aer-mps" (Aer's matrix-product-state method: exact,
-    and faster on the weakly entangled circuits of factored networks), "ideal", "statevector", a
-    ``BaseSamplerV2`` or an :class:`Executor` (returned as is). Called once, where a name enters
-    the program.
-
-    ``memory_limit`` caps the statevector a simulator may hold (:mod:`qbrl.guards`); a user
-    sampler other than Aer's or Qiskit's statevector one (a device) is not limited. ``options``
-    (a ``BaseSamplerV2`` only): set on the sampler first, checked by name (e.g. qiskit-ibm-runtime's
-    ``{"twirling": {"enable_gates": True}, "dynamical_decoupling.enable": True}``; see
-    :func:`qbrl.quantum.sampler_options.apply_sampler_options`)."""
-    if options is not None:
-        from qiskit.primitives import BaseSamplerV2
-
-        from .sampler_options import apply_sampler_options
-
-        if not isinstance(backend, BaseSamplerV2):
-            raise ValueError(f"options= sets the options of a SamplerV2 backend; {backend!r} is not one")
-        apply_sampler_options(backend, options)
-    if isinstance(backend, (IdealExecutor, CircuitExecutor)) or (
-            not isinstance(backend, str) and isinstance(backend, Executor)):
-        return backend
-    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
-                                or threads < 1):
-        raise ValueError(f"threads must be a positive int (or None for Aer's choice), got {threads!r}")
-    if backend == "ideal":
-        return IdealExecutor()
-    if backend == "aer":
-        from .aer import AerExecutor
-
-        return AerExecutor(threads=threads, target=target, opt=opt, cache=cache, memory_limit=memory_limit)
-    if backend == "aer-mps":
-        from .aer import AerExecutor
-
-        exe = AerExecutor(threads=threads, target=target, opt=opt, cache=cache, memory_limit=memory_limit,
-                          method="matrix_product_state")
-        exe.label = "aer-mps"
-        return exe
-    if backend == "statevector":
-        return StatevectorExecutor(target=target, opt=opt, cache=cache, memory_limit=memory_limit)
-    from qiskit.primitives import BaseSamplerV2, StatevectorSampler
-    from qiskit_aer.primitives import SamplerV2 as AerSamplerV2
-
-    if isinstance(backend, BaseSamplerV2):
-        fixed = (isinstance(backend, AerSamplerV2) and backend.seed is not None) or (
-            isinstance(backend, StatevectorSampler) and isinstance(backend.seed, (int, np.integer)))
-        if fixed:
-            raise ValueError(
-                f"{type(backend).__name__} was built with a fixed integer seed: it would repeat the same "
-                "random numbers in every job, so rounds would not be independent. Build it with seed=None "
-                "(qbrl then seeds every Aer job from rng=) or, for StatevectorSampler, a numpy Generator"
-            )
-        simulated = isinstance(backend, (AerSamplerV2, StatevectorSampler))
-        # a sampler may carry its own transpile target and label (qbrl.quantum.noise.noisy_backend)
-        target = getattr(backend, "qbrl_target", None) if target is None else target
-        label = getattr(backend, "qbrl_label", None)
-        return SamplerExecutor(backend, target=target, opt=opt, cache=cache, label=label,
-                               memory_limit=memory_limit if simulated else float("inf"))
-    raise ValueError(
-        f"unknown backend {backend!r}: use one of {BACKENDS}, a qiskit BaseSamplerV2 or a qbrl Executor"
-    )
-

@@ -61,7 +61,7 @@ def shot_counts(stats) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     Needs the per-k acceptances (``k_accepted``, filled by quantum rejection sampling); a record
     of k = 0 shots only (classical rejection) needs none. Weighted samplers have no acceptances.
     """
-    if stats.ess > 0 or stats.backend in ("weighted", "proposal"):
+    if stats.weighted_draws or stats.ess > 0:  # what the record is, from its fields (not its label)
         raise ValueError("a weighted sampler's record holds no acceptances: P(e) cannot be read from it")
     hist = dict(stats.k_histogram)
     acc = dict(stats.k_accepted)
@@ -119,6 +119,33 @@ def estimate_p_counts(k, shots, accepted, *, confidence: float = 0.95, conservat
     """:func:`estimate_p` from per-k counts: shots ``n_k`` and acceptances ``a_k`` at powers ``k``."""
     if not 0 < confidence < 1:
         raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    k, n, a = _checked_counts(k, shots, accepted)
+    if k.size == 0:
+        return PEstimate(float("nan"), 0.0, 1.0)
+    m = 2.0 * k + 1
+    sigma = 1.0 / math.sqrt(float(np.sum(4 * n * m * m)))  # Fisher width in θ (constant in θ)
+    size = int(min(_MAX_GRID, max(1025, math.ceil(_HALF_PI / (sigma / 4)) + 1)))
+    grid = np.linspace(0.0, _HALF_PI, size)
+    ll = log_likelihood(grid, k, n, a)
+
+    def f(t):
+        return log_likelihood(t, k, n, a)
+
+    best_t, best_l = _maximise(f, grid, ll)
+    level = 1 - (1 - confidence) / 2 if conservative else confidence
+    z = NormalDist().inv_cdf(0.5 + level / 2)
+    cut = best_l - z * z / 2  # χ²₁(level) = z²
+
+    def g(t):
+        return f(t) - cut
+
+    t_lo, t_hi = _interval(g, grid, ll >= cut, best_t)
+    p = math.sin(best_t) ** 2
+    return PEstimate(p, math.sin(t_lo) ** 2, math.sin(t_hi) ** 2)
+
+
+def _checked_counts(k, shots, accepted) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(k, shots, accepted)`` as flat arrays, checked, without the powers that have no shots."""
     k = np.asarray(k, dtype=np.int64).reshape(-1)
     n = np.asarray(shots, dtype=float).reshape(-1)
     a = np.asarray(accepted, dtype=float).reshape(-1)
@@ -127,20 +154,13 @@ def estimate_p_counts(k, shots, accepted, *, confidence: float = 0.95, conservat
     if np.any(k < 0) or np.any(a < 0) or np.any(a > n):
         raise ValueError("need k >= 0 and 0 <= accepted <= shots at every k")
     keep = n > 0
-    k, n, a = k[keep], n[keep], a[keep]
-    if k.size == 0:
-        return PEstimate(float("nan"), 0.0, 1.0)
-    m = 2.0 * k + 1
-    sigma = 1.0 / math.sqrt(float(np.sum(4 * n * m * m)))  # Fisher width in θ (constant in θ)
-    size = int(min(_MAX_GRID, max(1025, math.ceil(_HALF_PI / (sigma / 4)) + 1)))
-    grid = np.linspace(0.0, _HALF_PI, size)
+    return k[keep], n[keep], a[keep]
+
+
+def _maximise(f, grid: np.ndarray, ll: np.ndarray) -> tuple[float, float]:
+    """``(θ̂, ℓ(θ̂))``: the best of the grid's few highest local maxima, each refined within one
+    grid step (a mode between grid points is within it)."""
     h = grid[1] - grid[0]
-    ll = log_likelihood(grid, k, n, a)
-
-    def f(t):
-        return log_likelihood(t, k, n, a)
-
-    # refine around the best few local maxima of the grid (a mode between grid points is within h)
     pad = np.concatenate(([-np.inf], ll, [-np.inf]))
     peaks = np.flatnonzero((pad[1:-1] >= pad[:-2]) & (pad[1:-1] >= pad[2:]))
     peaks = peaks[np.argsort(ll[peaks])[::-1][:3]]
@@ -149,14 +169,15 @@ def estimate_p_counts(k, shots, accepted, *, confidence: float = 0.95, conservat
         t, v = _zoom_max(f, max(0.0, grid[i] - h), min(_HALF_PI, grid[i] + h))
         if v > best_l:
             best_t, best_l = t, v
-    level = 1 - (1 - confidence) / 2 if conservative else confidence
-    z = NormalDist().inv_cdf(0.5 + level / 2)
-    cut = best_l - z * z / 2  # χ²₁(level) = z²
+    return best_t, best_l
 
-    def g(t):
-        return f(t) - cut
 
-    inside = np.flatnonzero(ll >= cut)
+def _interval(g, grid: np.ndarray, inside_grid: np.ndarray, best_t: float) -> tuple[float, float]:
+    """The ends in θ of the likelihood-ratio set {g ≥ 0} (``inside_grid``: where the grid is in
+    it), refined between grid points; the hull of its islands, always around θ̂."""
+    h = grid[1] - grid[0]
+    size = grid.size
+    inside = np.flatnonzero(inside_grid)
     if inside.size:
         lo_i, hi_i = int(inside[0]), int(inside[-1])
         t_lo = 0.0 if lo_i == 0 else _zoom_cross(g, float(grid[lo_i]), float(grid[lo_i - 1]))
@@ -164,9 +185,7 @@ def estimate_p_counts(k, shots, accepted, *, confidence: float = 0.95, conservat
     else:  # the set is narrower than the grid (the grid cap): it sits around θ̂
         t_lo = _zoom_cross(g, best_t, max(0.0, best_t - h)) if best_t > 0 else 0.0
         t_hi = _zoom_cross(g, best_t, min(_HALF_PI, best_t + h)) if best_t < _HALF_PI else _HALF_PI
-    t_lo, t_hi = min(t_lo, best_t), max(t_hi, best_t)
-    p = math.sin(best_t) ** 2
-    return PEstimate(p, math.sin(t_lo) ** 2, math.sin(t_hi) ** 2)
+    return min(t_lo, best_t), max(t_hi, best_t)
 
 
 def estimate_p(stats, confidence: float = 0.95, *, conservative: bool = True) -> PEstimate:

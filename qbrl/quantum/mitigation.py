@@ -19,12 +19,12 @@ kept for comparison) corrects the query readout but not the misread rejections, 
 of the error when P(e) is small (at k = 0, P(e) = 0.02 and 1 % readout, a third of the accepted
 shots are misread rejections).
 
-Calibration (:func:`readout_mitigator`): ``"shots"`` (default) runs M3's own calibration
-circuits (``M3Mitigation.cals_from_system``, method ``"independent"``: prepare 0 and 1 on each
-qubit) on an Aer simulator that carries the backend's noise model, seeded from ``rng``: what M3
-does on hardware. ``"model"`` takes the exact per-qubit readout matrices of the Aer noise model
-(``NoiseModel.to_dict()``'s readout errors; for a fake device those of
-``AerSimulator.from_backend``): the limit of infinitely many calibration shots.
+Calibration (:func:`readout_mitigator`, in :mod:`qbrl.quantum.aer_readout`): ``"shots"``
+(default) runs M3's own calibration circuits (``M3Mitigation.cals_from_system``, method
+``"independent"``: prepare 0 and 1 on each qubit) on an Aer simulator that carries the backend's
+noise model, seeded from ``rng``: what M3 does on hardware. ``"model"`` takes the exact per-qubit
+readout matrices of the Aer noise model (``NoiseModel.to_dict()``'s readout errors; for a fake
+device those of ``AerSimulator.from_backend``): the limit of infinitely many calibration shots.
 
 Physical qubits: a circuit routed to a device measures physical qubits chosen by the layout
 (:func:`measured_physical_qubits` reads them from the circuit's final measurements, clbit j of
@@ -42,9 +42,7 @@ post-processing of counts: run B·G^k for a fixed k (:func:`run_counts`), then
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Mapping, Sequence
-from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -52,6 +50,7 @@ import numpy as np
 
 from ..compile.template import MEAS
 from ..rng import RngLike, as_generator, seed_int
+from .aer_readout import INSTALL, readout_matrices, readout_mitigator  # noqa: F401 (INSTALL: re-exported)
 
 __all__ = [
     "MitigatedPosterior",
@@ -63,16 +62,7 @@ __all__ = [
     "project_to_simplex",
 ]
 
-INSTALL = "pip install 'qbrl[mitigation]'"
 ORDERS = ("joint", "accepted")
-
-
-def _mthree():
-    try:
-        import mthree
-    except ImportError as exc:
-        raise ImportError(f"readout mitigation needs mthree (M3): {INSTALL}") from exc
-    return mthree
 
 
 def measured_physical_qubits(circuit) -> tuple[int, ...]:
@@ -91,128 +81,6 @@ def measured_physical_qubits(circuit) -> tuple[int, ...]:
     if missing:
         raise ValueError(f"bits {missing} of {MEAS!r} are never measured in {circuit.name!r}")
     return tuple(found[j] for j in range(len(reg)))
-
-
-# --- calibration -----------------------------------------------------------------------------
-
-
-def _noise_source(backend):
-    """``(kind, object)``: ("spec", NoiseSpec) | ("device", fake backend) | ("simulator", AerSimulator)
-    | ("backend", other BackendV2) for what ``backend`` is."""
-    from qiskit_aer import AerSimulator
-    from qiskit_aer.primitives import SamplerV2 as AerSamplerV2
-
-    from .noise import NoiseSpec
-
-    noise = getattr(backend, "noise", None)
-    if isinstance(backend, AerSamplerV2):
-        if isinstance(noise, NoiseSpec):
-            return "spec", noise
-        if noise is not None and hasattr(noise, "target"):
-            return "device", noise
-        return "simulator", backend._backend  # a user's Aer SamplerV2: its simulator carries the noise model
-    if isinstance(backend, NoiseSpec):
-        return "spec", backend
-    if isinstance(backend, AerSimulator):
-        return "simulator", backend
-    if hasattr(backend, "target") and hasattr(backend, "num_qubits"):
-        if type(backend).__module__.startswith("qiskit_ibm_runtime.fake_provider"):
-            return "device", backend
-        return "backend", backend
-    raise TypeError(f"readout calibration needs a noisy_backend, a NoiseSpec, an AerSimulator or a backend, "
-                    f"got {type(backend).__name__}")
-
-
-@contextmanager
-def _calibration_system(backend, kind, obj, seed: int):
-    """The backend M3 runs its calibration circuits on, seeded with ``seed`` for the duration: the
-    simulator of an Aer ``SamplerV2`` (its noise model, already built) or an ``AerSimulator``
-    (their ``seed_simulator`` option is restored afterwards), a fresh Aer model of a fake device or
-    of a ``NoiseSpec``, or any other backend as is (unseeded)."""
-    from qiskit_aer import AerSimulator
-    from qiskit_aer.primitives import SamplerV2 as AerSamplerV2
-
-    if isinstance(backend, AerSamplerV2) or kind == "simulator":
-        sim = backend._backend if isinstance(backend, AerSamplerV2) else obj
-        old = getattr(sim.options, "seed_simulator", None)
-        sim.set_options(seed_simulator=seed)
-        try:
-            yield sim
-        finally:
-            sim.set_options(seed_simulator=old)
-    elif kind == "spec":
-        yield AerSimulator(noise_model=obj.noise_model(), seed_simulator=seed)
-    elif kind == "device":
-        yield AerSimulator.from_backend(obj, seed_simulator=seed)
-    else:
-        yield obj
-
-
-def readout_matrices(backend, qubits: Sequence[int]) -> dict[int, np.ndarray]:
-    """Exact readout matrices ``M[measured, prepared]`` of ``qubits`` in ``backend``'s Aer noise model
-    (a :func:`~qbrl.quantum.noise.noisy_backend`, a ``NoiseSpec``, an ``AerSimulator`` with a noise
-    model, or a fake device: ``AerSimulator.from_backend``'s model); identity where none."""
-    from qiskit_aer import AerSimulator
-    from qiskit_aer.primitives import SamplerV2 as AerSamplerV2
-
-    kind, obj = _noise_source(backend)
-    if isinstance(backend, AerSamplerV2):
-        nm = backend._backend.options.noise_model
-    elif kind == "spec":
-        nm = obj.noise_model()
-    elif kind == "device":
-        nm = AerSimulator.from_backend(obj).options.noise_model
-    elif kind == "simulator":
-        nm = obj.options.noise_model
-    else:
-        raise ValueError(f"{type(obj).__name__} has no Aer noise model to read; use calibration='shots'")
-    default, local = np.eye(2), {}
-    if nm is not None:
-        for e in nm.to_dict().get("errors", []):
-            if e.get("type") != "roerror":
-                continue
-            m = np.asarray(e["probabilities"], dtype=float).T  # Aer: rows prepared; M3: columns prepared
-            if "gate_qubits" in e:
-                for qs in e["gate_qubits"]:
-                    if len(qs) == 1:
-                        local[int(qs[0])] = m
-            else:
-                default = m
-    return {int(q): local.get(int(q), default) for q in qubits}
-
-
-def readout_mitigator(backend, qubits: Sequence[int], *, calibration: str = "shots", shots: int = 10_000,
-                      rng: RngLike = None):
-    """An ``mthree.M3Mitigation`` calibrated on ``qubits`` (the measured physical qubits) of
-    ``backend``'s readout (see the module docstring for ``calibration`` = "shots" | "model").
-
-    ``backend``: a :func:`~qbrl.quantum.noise.noisy_backend` (its noise model or fake device), a
-    ``NoiseSpec``, an ``AerSimulator`` or a fake device (calibrated on a seeded Aer copy), or any
-    other ``BackendV2`` (M3 runs its circuits on it, unseeded)."""
-    mthree = _mthree()
-    qubits = sorted({int(q) for q in qubits})
-    if not qubits:
-        raise ValueError("no qubits to calibrate")
-    kind, obj = _noise_source(backend)
-    if calibration == "model":
-        mats = readout_matrices(backend, qubits)
-        mit = mthree.M3Mitigation()
-        cals: list = [None] * (max(qubits) + 1)
-        for q, m in mats.items():
-            cals[q] = np.asarray(m, dtype=np.float32)
-        mit.cals_from_matrices(cals)
-        mit.cal_method = "model"
-        return mit
-    if calibration != "shots":
-        raise ValueError(f"calibration must be 'shots' or 'model', got {calibration!r}")
-    if not (isinstance(shots, (int, np.integer)) and shots >= 1):
-        raise ValueError(f"shots must be a positive int, got {shots!r}")
-    with _calibration_system(backend, kind, obj, seed_int(as_generator(rng))) as system:
-        mit = mthree.M3Mitigation(system)
-        with warnings.catch_warnings():  # Aer ignores M3's hardware run options (rep_delay, job_tags)
-            warnings.simplefilter("ignore")
-            mit.cals_from_system(qubits, shots=int(shots), method="independent", async_cal=False)
-    return mit
 
 
 # --- the posterior ---------------------------------------------------------------------------
@@ -312,6 +180,32 @@ def mitigated_posterior(template, counts, backend: Any = None, *, k: int | None 
     n_meas = len(template.measured_qubits)
     if nbits != n_meas:
         raise ValueError(f"counts have {nbits} bits, the template measures {n_meas}")
+    qubits = _measured_qubits(template, nbits, backend, k=k, circuit=circuit, qubits=qubits, target=target)
+    if mitigator is None:
+        if backend is None:
+            raise ValueError("give backend= (to calibrate on) or a calibrated mitigator=")
+        mitigator = readout_mitigator(backend, qubits, calibration=calibration, shots=cal_shots, rng=rng)
+    shots = sum(cnt.values())
+    raw_acc, _, _ = _law(template, cnt, nbits)
+    accepted = int(round(raw_acc.sum()))
+    raw = raw_acc / raw_acc.sum() if accepted else np.full(raw_acc.shape, np.nan)
+    if order == "joint":
+        quasi, mass, total, invalid = _mitigate_joint(template, cnt, mitigator, qubits, nbits, shots, distance)
+        acc_m = float(mass.sum()) / (total if total else 1.0)
+    else:  # post-select the raw shots on the evidence, then mitigate the query bits only
+        quasi, mass, total, invalid = _mitigate_accepted(template, cnt, mitigator, qubits, nbits, distance)
+        acc_m = accepted / shots
+    post, neg = _conditional(mass)
+    gamma = getattr(quasi, "mitigation_overhead", None)
+    return MitigatedPosterior(posterior=post, raw=raw, shots=int(shots), accepted=accepted,
+                              acceptance_mitigated=acc_m, negative_mass=neg, invalid_mass=invalid / max(total, 1e-300),
+                              qubits=qubits, order=order,
+                              mitigation_overhead=None if gamma is None else float(gamma))
+
+
+def _measured_qubits(template, nbits: int, backend, *, k, circuit, qubits, target) -> tuple[int, ...]:
+    """The physical qubit of each measured bit: ``qubits``, else those ``circuit`` measures, else
+    those of ``template.amplified(k, target=...)`` (``target`` defaults to ``backend.qbrl_target``)."""
     if qubits is None:
         if circuit is None:
             if k is None:
@@ -324,47 +218,46 @@ def mitigated_posterior(template, counts, backend: Any = None, *, k: int | None 
     qubits = tuple(int(q) for q in qubits)
     if len(qubits) != nbits:
         raise ValueError(f"{len(qubits)} qubits for {nbits} measured bits")
-    if mitigator is None:
-        if backend is None:
-            raise ValueError("give backend= (to calibrate on) or a calibrated mitigator=")
-        mitigator = readout_mitigator(backend, qubits, calibration=calibration, shots=cal_shots, rng=rng)
-    shots = sum(cnt.values())
-    raw_acc, _, _ = _law(template, cnt, nbits)
-    accepted = int(round(raw_acc.sum()))
-    raw = raw_acc / raw_acc.sum() if accepted else np.full(raw_acc.shape, np.nan)
+    return qubits
+
+
+def _mitigate_joint(template, cnt: dict[str, int], mitigator, qubits, nbits: int, shots: int, distance):
+    """``order="joint"``: mitigate every measured bit of all shots, then post-select:
+    ``(quasi-distribution, accepted mass, total mass, invalid mass)`` (:func:`_law`)."""
+    quasi = mitigator.apply_correction(cnt, list(qubits), distance=nbits if distance is None else distance,
+                                       return_mitigation_overhead=True)
+    mass, total, invalid = _law(template, {kk: v * shots for kk, v in quasi.items()}, nbits)
+    return quasi, mass, total, invalid
+
+
+def _mitigate_accepted(template, cnt: dict[str, int], mitigator, qubits, nbits: int, distance):
+    """``order="accepted"``: post-select the raw shots on the evidence, then mitigate their query
+    bits only; returns what :func:`_mitigate_joint` does."""
     nq_bits = nbits - len(template.evidence_qubits)
-    if order == "joint":
-        quasi = mitigator.apply_correction(cnt, list(qubits), distance=nbits if distance is None else distance,
-                                           return_mitigation_overhead=True)
-        mass, total, invalid = _law(template, {kk: v * shots for kk, v in quasi.items()}, nbits)
-        acc_m = float(mass.sum()) / (total if total else 1.0)
-    else:  # post-select the raw shots on the evidence, then mitigate the query bits only
-        ev = nbits - nq_bits
-        evid = "".join(str(b) for b in reversed(_evidence_bits(template)))  # the high clbits: leftmost
-        sub: dict[str, int] = {}
-        for kk, v in cnt.items():
-            if kk[:ev] == evid:
-                sub[kk[ev:]] = sub.get(kk[ev:], 0) + v
-        if not sub:
-            raise ValueError("no accepted shots to mitigate")
-        quasi = mitigator.apply_correction(sub, list(qubits[:nq_bits]),
-                                           distance=nq_bits if distance is None else distance,
-                                           return_mitigation_overhead=True)
-        mass, total, invalid = _law(template, {evid + kk: v for kk, v in quasi.items()}, nbits)
-        acc_m = accepted / shots
+    ev = nbits - nq_bits
+    evid = "".join(str(b) for b in reversed(_evidence_bits(template)))  # the high clbits: leftmost
+    sub: dict[str, int] = {}
+    for kk, v in cnt.items():
+        if kk[:ev] == evid:
+            sub[kk[ev:]] = sub.get(kk[ev:], 0) + v
+    if not sub:
+        raise ValueError("no accepted shots to mitigate")
+    quasi = mitigator.apply_correction(sub, list(qubits[:nq_bits]),
+                                       distance=nq_bits if distance is None else distance,
+                                       return_mitigation_overhead=True)
+    mass, total, invalid = _law(template, {evid + kk: v for kk, v in quasi.items()}, nbits)
+    return quasi, mass, total, invalid
+
+
+def _conditional(mass: np.ndarray) -> tuple[np.ndarray, float]:
+    """``(posterior, negative mass)``: the accepted mass normalised, its negative part's size,
+    and its projection onto the simplex; NaNs when there is no positive mass."""
     s = float(mass.sum())
     if not s > 0:
-        post = np.full(mass.shape, np.nan)
-        neg = math.nan
-    else:
-        cond = mass.reshape(-1) / s
-        neg = float(np.clip(-cond, 0.0, None).sum())
-        post = project_to_simplex(cond).reshape(mass.shape)
-    gamma = getattr(quasi, "mitigation_overhead", None)
-    return MitigatedPosterior(posterior=post, raw=raw, shots=int(shots), accepted=accepted,
-                              acceptance_mitigated=acc_m, negative_mass=neg, invalid_mass=invalid / max(total, 1e-300),
-                              qubits=qubits, order=order,
-                              mitigation_overhead=None if gamma is None else float(gamma))
+        return np.full(mass.shape, np.nan), math.nan
+    cond = mass.reshape(-1) / s
+    neg = float(np.clip(-cond, 0.0, None).sum())
+    return project_to_simplex(cond).reshape(mass.shape), neg
 
 
 def _evidence_bits(template) -> list[int]:

@@ -23,7 +23,6 @@ measured bit is read flipped (both directions).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,10 +30,9 @@ import numpy as np
 from qiskit_aer.primitives import SamplerV2 as AerSamplerV2
 
 from ..compile import belief_update_template
-from ..exact import belief_update
 from ..model import DynamicDecisionNetwork
-from ..rng import RngLike
-from .costs import acceptance_probability
+from .calibration import NoiseCalibration
+from .measure import KPoint, empirical_distribution, measure_k, total_variation
 
 __all__ = [
     "NoiseSpec",
@@ -46,7 +44,6 @@ __all__ = [
     "fake_devices",
     "parse_noise",
     "backend_from_noise",
-    "noisy_options",
     "calibrate",
     "depolarizing_parameter",
     "empirical_distribution",
@@ -170,33 +167,39 @@ def fake_devices(family: str | None = None, revision: Any = None) -> list[dict]:
     (``FakeAachen``), ``backend_name`` (``ibm_aachen``), ``family`` and ``revision`` (the
     configuration's ``processor_type``: "Heron" "3", "Nighthawk" "1", ...), ``num_qubits`` and
     ``online_date``. ``family`` / ``revision`` filter (case-insensitive). Needs the ``ibm`` extra."""
-    import json
-    import os
-
     try:
         from qiskit_ibm_runtime import fake_provider
         from qiskit_ibm_runtime.fake_provider.fake_backend import FakeBackendV2
     except ImportError as exc:
         raise ImportError("fake devices need qiskit-ibm-runtime: pip install 'qbrl[ibm]'") from exc
-    out = []
-    for name in sorted(dir(fake_provider)):
-        cls = getattr(fake_provider, name)
-        if not (isinstance(cls, type) and issubclass(cls, FakeBackendV2) and cls is not FakeBackendV2):
-            continue
-        path = os.path.join(getattr(cls, "dirname", ""), getattr(cls, "conf_filename", "") or "")
-        if not os.path.isfile(path):
-            continue
-        with open(path) as fh:
-            conf = json.load(fh)
-        pt = conf.get("processor_type") or {}
-        out.append({"name": name, "backend_name": conf.get("backend_name"), "family": pt.get("family"),
-                    "revision": None if pt.get("revision") is None else str(pt.get("revision")),
-                    "num_qubits": conf.get("n_qubits"), "online_date": conf.get("online_date")})
-    if family is not None:
-        out = [d for d in out if (d["family"] or "").lower() == str(family).lower()]
-    if revision is not None:
-        out = [d for d in out if d["revision"] == str(revision)]
+    classes = [(name, getattr(fake_provider, name)) for name in sorted(dir(fake_provider))]
+    rows = [_device_row(name, cls) for name, cls in classes
+            if isinstance(cls, type) and issubclass(cls, FakeBackendV2) and cls is not FakeBackendV2]
+    out = [d for d in rows if d is not None and _matches(d, family, revision)]
     return sorted(out, key=lambda d: (d["online_date"] or "", d["name"]), reverse=True)
+
+
+def _matches(row: dict, family: str | None, revision: Any) -> bool:
+    if family is not None and (row["family"] or "").lower() != str(family).lower():
+        return False
+    return revision is None or row["revision"] == str(revision)
+
+
+def _device_row(name: str, cls: type) -> dict | None:
+    """One fake device's row of :func:`fake_devices`, from its configuration file (None: no file)."""
+    import json
+    import os
+
+    path = os.path.join(getattr(cls, "dirname", ""), getattr(cls, "conf_filename", "") or "")
+    if not os.path.isfile(path):
+        return None
+    with open(path) as fh:
+        conf = json.load(fh)
+    pt = conf.get("processor_type") or {}
+    revision = pt.get("revision")
+    return {"name": name, "backend_name": conf.get("backend_name"), "family": pt.get("family"),
+            "revision": None if revision is None else str(revision),
+            "num_qubits": conf.get("n_qubits"), "online_date": conf.get("online_date")}
 
 
 def parse_noise(text: str) -> NoiseSpec | str:
@@ -245,86 +248,6 @@ def backend_from_noise(text: str) -> NoisySampler:
 
 
 # --- calibration -----------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class NoiseCalibration:
-    """Global-depolarising model of B·G^k on a noisy backend (docs/noise.md).
-
-    The state before measurement is ρ_k = F_k |ψ_k⟩⟨ψ_k| + (1 − F_k) I/2^n with
-    F_k = ``fidelity_b`` · ``fidelity_g``^k (the products of (1 − λ) over the gates of B and of
-    one G). Each measured bit reads flipped with probability ``readout``. With s_k = sin²((2k+1)θ):
-
-    - acceptance a_k = F_k [s_k (1−r)^{n_e} + (1 − s_k) r] + (1 − F_k) 2^{−n_e}
-    - contamination ε_k = [F_k (1 − s_k) r + (1 − F_k) 2^{−n_e}] / a_k: the share of accepted
-      shots that are not posterior samples (a depolarised shot, or a rejection read as accepted)
-    - posterior-error bound TVD_k ≤ ε_k · ``mix_tvd`` + (1 − (1 − r)^{n_q}), where ``mix_tvd`` is
-      a bound on the TVD of the contaminating law from the posterior (default 1 − 2^{−n_q}: the
-      uniform law against a point mass) and the last term the readout flips of the query bits.
-    """
-
-    fidelity_b: float = 1.0
-    fidelity_g: float = 1.0
-    readout: float = 0.0
-    evidence_bits: int = 1
-    query_bits: int = 1
-    mix_tvd: float | None = None
-    label: str = "ideal"
-
-    def __post_init__(self):
-        for name in ("fidelity_b", "fidelity_g"):
-            v = getattr(self, name)
-            if not 0 < v <= 1:
-                raise ValueError(f"{name} must be in (0, 1], got {v}")
-        if not 0 <= self.readout <= 0.5:
-            raise ValueError(f"readout must be in [0, 0.5], got {self.readout}")
-        if self.evidence_bits < 1 or self.query_bits < 1:
-            raise ValueError("evidence_bits and query_bits must be >= 1")
-
-    @property
-    def mix(self) -> float:
-        return 1 - 2.0**-self.query_bits if self.mix_tvd is None else float(self.mix_tvd)
-
-    def fidelity(self, k, fidelity_g: float | None = None):
-        """F_k = F_B · F_G^k (``fidelity_g`` overrides the calibrated per-iteration fidelity)."""
-        fg = self.fidelity_g if fidelity_g is None else fidelity_g
-        return self.fidelity_b * fg ** np.asarray(k, dtype=float)
-
-    def _parts(self, k, p, fidelity_g=None):
-        s = acceptance_probability(k, p)
-        f = self.fidelity(k, fidelity_g)
-        r, ne = self.readout, self.evidence_bits
-        good = f * s * (1 - r) ** ne
-        bad = f * (1 - s) * r + (1 - f) * 2.0**-ne
-        return good, bad
-
-    def acceptance(self, k, p: float, fidelity_g: float | None = None):
-        """Predicted acceptance a_k of the noisy backend at evidence probability p."""
-        good, bad = self._parts(k, p, fidelity_g)
-        return good + bad
-
-    def contamination(self, k, p: float, fidelity_g: float | None = None):
-        good, bad = self._parts(k, p, fidelity_g)
-        return bad / (good + bad)
-
-    def tvd_bound(self, k, p: float, fidelity_g: float | None = None):
-        """Model bound on the TVD of accepted samples from the posterior at Grover power k."""
-        return self.contamination(k, p, fidelity_g) * self.mix + (1 - (1 - self.readout) ** self.query_bits)
-
-    def fit_fidelity_g(self, k: int, p: float, observed_acceptance: float) -> float:
-        """The per-iteration fidelity that makes a_k equal ``observed_acceptance`` (online step).
-
-        a_k is linear in F_k: a = F (b − c) + c with b = s(1−r)^{n_e} + (1−s) r, c = 2^{−n_e}.
-        Returns the calibrated value where k = 0 or the observation is uninformative.
-        """
-        s = float(acceptance_probability(k, p))
-        r, c = self.readout, 2.0**-self.evidence_bits
-        b = s * (1 - r) ** self.evidence_bits + (1 - s) * r
-        if k == 0 or abs(b - c) < 0.05:
-            return self.fidelity_g
-        f = (observed_acceptance - c) / (b - c)
-        f = min(max(f, 1e-6), self.fidelity_b)
-        return float(min(self.fidelity_g, (f / self.fidelity_b) ** (1 / k)))
 
 
 def _gate_fidelity(ops: dict, spec: NoiseSpec) -> float:
@@ -381,84 +304,3 @@ def calibrate(ddn: DynamicDecisionNetwork, noise: Any, *, opt: int = 1) -> Noise
     label = getattr(target, "name", None) or spec.label
     return NoiseCalibration(fidelity_b=max(fb, 1e-12), fidelity_g=max(fg, 1e-12), readout=spec.readout,
                             evidence_bits=ne, query_bits=nq, label=f"{ddn.name}@{label}")
-
-
-# --- posterior error -------------------------------------------------------------------------
-
-
-def empirical_distribution(samples: np.ndarray, shape: Sequence[int]) -> np.ndarray:
-    """Relative frequencies of ``samples`` ``(n, len(shape))`` over the joint of ``shape``."""
-    samples = np.asarray(samples, dtype=np.int64)
-    size = int(np.prod(shape))
-    if samples.size == 0:
-        return np.full(size, np.nan).reshape(shape)
-    idx = np.ravel_multi_index(tuple(samples.T), tuple(shape))
-    return (np.bincount(idx, minlength=size) / len(samples)).reshape(shape)
-
-
-def total_variation(p: Any, q: Any) -> float:
-    """TVD(p, q) = ½ Σ |p − q| over two distributions of the same shape.
-
-    >>> total_variation([0.75, 0.25], [0.5, 0.5])
-    0.25
-    """
-    p, q = np.asarray(p, dtype=float).reshape(-1), np.asarray(q, dtype=float).reshape(-1)
-    if p.shape != q.shape:
-        raise ValueError(f"distributions of different sizes: {p.size} and {q.size}")
-    return float(0.5 * np.abs(p - q).sum())
-
-
-@dataclass(frozen=True)
-class KPoint:
-    """One fixed-k measurement on a backend: ``shots`` attempts of B·G^k."""
-
-    k: int
-    p: float
-    shots: int
-    accepted: int
-    queries: int
-    acceptance_ideal: float
-    tvd: float  # TVD of the accepted samples' empirical law from the exact posterior (nan if none)
-
-    @property
-    def acceptance(self) -> float:
-        return self.accepted / self.shots if self.shots else math.nan
-
-    @property
-    def queries_per_sample(self) -> float:
-        return self.queries / self.accepted if self.accepted else math.inf
-
-
-def measure_k(ddn: DynamicDecisionNetwork, belief: Any, action: Any, observation: Any, *, k: int, shots: int,
-              backend: Any, rng: RngLike = None, target: Any = None, memory_limit: Any = None) -> KPoint:
-    """Run ``shots`` attempts of B·G^k on ``backend`` and compare with the exact law
-    (``memory_limit``: passed to ``sample_many``, see :mod:`qbrl.guards`)."""
-    from .engine import BeliefQuery, sample_many
-
-    q = BeliefQuery(ddn, belief, action, observation, budget=shots * (2 * k + 1))
-    [(samples, st)] = sample_many([q], schedule=int(k), backend=backend, rng=rng, target=target,
-                                  memory_limit=memory_limit)
-    post = belief_update(ddn, q.belief, q.action, q.observation)
-    emp = empirical_distribution(samples, ddn.state_shape)
-    p = q.p_exact
-    return KPoint(k=int(k), p=float(p), shots=st.shots, accepted=st.accepted, queries=st.queries,
-                  acceptance_ideal=float(acceptance_probability(k, p)),
-                  tvd=total_variation(emp, post) if st.accepted else math.nan)
-
-
-def noisy_options(text: str, ddn: DynamicDecisionNetwork | None, *, backend: Any = "aer",
-                  schedule: Any = "exponential") -> tuple[NoisySampler, Any]:
-    """``(backend, schedule)`` for the CLI's ``--noise TEXT``: the noisy Aer sampler, and for
-    ``schedule="noise-aware"`` that schedule calibrated for ``ddn`` on it. Input errors raise
-    ``ValueError`` (a missing ``ibm`` extra included), so the CLI reports them in one line."""
-    if backend != "aer":
-        raise ValueError(f"--noise runs the circuits on a noisy Aer simulator; it cannot be combined with --backend {backend}")
-    try:
-        sampler = backend_from_noise(text)
-    except ImportError as exc:
-        raise ValueError(str(exc)) from None
-    if schedule == "noise-aware" and ddn is not None:
-        from .schedules import NoiseAware
-
-        schedule = NoiseAware(calibration=calibrate(ddn, sampler))
-    return sampler, schedule

@@ -10,7 +10,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..compile import CompileCache, Resources, belief_update_template
+from ..compile import CompileCache, Resources, as_target, belief_update_template
+from ..compile.targets import check_opt
 from ..exact import dense_evidence_probability, evidence_probability
 from ..model import DynamicDecisionNetwork
 from ..sampling import check_stop_rule
@@ -131,6 +132,7 @@ def executed_resources(query: BeliefQuery, stats: SamplingStats, *, target: Any 
     if not stats.k_histogram:
         return Resources()
     tpl = belief_update_template(query.ddn, query.action, query.observation, cache=cache)
+    target, opt = as_target(target), check_opt(opt)  # once, not per k
     circuit_for = getattr(schedule, "circuit_for", None)
 
     def one(k: int) -> Resources:

@@ -105,9 +105,19 @@ def apply_sampler_options(sampler: Any, options: Mapping[str, Any] | None) -> An
     if root is None or option_fields(root) is None:
         raise ValueError(f"{label} has no options to set (sampler.options is {type(root).__name__})")
     items = _flatten(options)
+    _check_refused(sampler, [p for p, _ in items], label)
+    targets = [(_resolve(root, path, label), path, value) for path, value in items]
+    for (parent, name), path, value in targets:
+        _set(parent, name, value, path, label)
+    return sampler
+
+
+def _check_refused(sampler: Any, paths: list[tuple[str, ...]], label: str) -> None:
+    """Raise ``ValueError`` for an option qbrl refuses (a fixed simulator seed, Aer's
+    ``backend_options``) or one given twice."""
     from qiskit_aer.primitives import SamplerV2 as AerSamplerV2
 
-    for path, _ in items:
+    for path in paths:
         if path[-1] == "seed_simulator" and path[:-1] in (("simulator",), ("run_options",)):
             raise ValueError(f"{label}: option {'.'.join(path)!r} would fix the simulator seed of every job, so "
                              "qbrl's rounds would repeat the same random numbers; leave it unset (qbrl seeds every "
@@ -115,19 +125,20 @@ def apply_sampler_options(sampler: Any, options: Mapping[str, Any] | None) -> An
         if isinstance(sampler, AerSamplerV2) and path[0] == "backend_options":
             raise ValueError(f"{label}: Aer's SamplerV2 reads backend_options only when it is built; build it with "
                              "SamplerV2(options={'backend_options': {...}}) (or qbrl.quantum.noise.noisy_backend)")
-    paths = [p for p, _ in items]
     dup = sorted({".".join(p) for p in paths if paths.count(p) > 1})
     if dup:
         raise ValueError(f"{label}: option(s) given twice: {', '.join(dup)}")
-    targets = [(_resolve(root, path, label), path, value) for path, value in items]
-    for (parent, name), path, value in targets:
-        try:
-            if isinstance(parent, Mapping):
-                parent[name] = value
-            else:
-                setattr(parent, name, value)
-        except Exception as exc:  # pydantic.ValidationError, TypeError, ...
-            msg = str(exc).splitlines()
-            detail = "; ".join(m.strip() for m in msg[1:3] if m.strip()) or (msg[0] if msg else type(exc).__name__)
-            raise ValueError(f"{label}: invalid value {value!r} for option {'.'.join(path)!r}: {detail}") from exc
-    return sampler
+
+
+def _set(parent: Any, name: str, value: Any, path: tuple[str, ...], label: str) -> None:
+    """Set option ``name`` of ``parent`` (a mapping or an options object); a refused value raises
+    ``ValueError`` with the model's reason."""
+    try:
+        if isinstance(parent, Mapping):
+            parent[name] = value
+        else:
+            setattr(parent, name, value)
+    except Exception as exc:  # pydantic.ValidationError, TypeError, ...
+        msg = str(exc).splitlines()
+        detail = "; ".join(m.strip() for m in msg[1:3] if m.strip()) or (msg[0] if msg else type(exc).__name__)
+        raise ValueError(f"{label}: invalid value {value!r} for option {'.'.join(path)!r}: {detail}") from exc

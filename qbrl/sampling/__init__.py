@@ -10,8 +10,10 @@ Samples are integer arrays of value indices, never DataFrames. Column orders:
   next-state particles in the same order with their weights P(o | parents);
   :func:`proposal_sample` (the evidence-aware particle update) with their weights P(o | s, a).
 
-Two modules: :mod:`qbrl.sampling.ancestral` (ancestral, direct and rejection sampling and the
-checks every sampler shares) and :mod:`qbrl.sampling.weighted` (the weighted samplers).
+Three modules: :mod:`qbrl.sampling.ancestral` (ancestral, direct and rejection sampling and the
+checks every sampler shares), :mod:`qbrl.sampling.weighted` (the weighted samplers) and
+:mod:`qbrl.sampling.loop` (the one draw loop of every classical belief-update sampler, the
+planner's batched kernels included: stop rules, chunk sizes, the ``max_queries`` cap).
 
 Costs: every generated joint sample is one query (a k = 0 attempt of quantum rejection sampling),
 weighted or not. Rejection sampling's effective samples are its accepted ones; the weighted

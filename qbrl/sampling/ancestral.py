@@ -10,7 +10,6 @@ from typing import Any
 import numpy as np
 
 from ..derived import DerivedCache
-from ..errors import BudgetExhausted
 from ..evaluations import draw_evaluations
 from ..exact import (
     evidence_probability,
@@ -20,13 +19,13 @@ from ..exact import (
 from ..model import DynamicDecisionNetwork
 from ..rng import RngLike, as_generator
 from ..stats import SamplingStats
+from .loop import QueryDrawer
 
 __all__ = ["sample_columns", "direct_sample", "rejection_sample", "empirical_belief", "DEFAULT_MAX_QUERIES",
            "structurally_impossible", "check_stop_rule"]
 
 DEFAULT_MAX_QUERIES = 10**7
 _CACHE = DerivedCache("sampling")
-_MAX_BATCH = 1 << 18
 
 
 def sample_columns(ddn: DynamicDecisionNetwork) -> tuple[str, ...]:
@@ -183,53 +182,55 @@ def rejection_sample(
     """
     t0 = time.perf_counter()
     gen = as_generator(rng)
-    a, o, cdf, wanted, p_exact, plan = _evidence_query(ddn, belief, action, observation, accepted, budget,
-                                                       max_queries)
-    ocols = [plan.col[n] for n in ddn.observations]
-    ovals = np.array([wanted[n] for n in ddn.observations])
-    qcols = [plan.col[n] for n in ddn.next_states]
+    query = _evidence_query(ddn, belief, action, observation, accepted, budget, max_queries)
+    drawer = _RejectionChunks(ddn, query, accepted, gen, t0)
+    queries = drawer.run(budget, max_queries)
+    return drawer.samples(), drawer.stats(queries)
 
-    chunks: list[np.ndarray] = []
-    queries = got = 0
-    seen = 0  # batches drawn, to grow the batch size while nothing is accepted
-    while True:
-        if accepted is not None:
-            need = accepted - got
-            if need == 0:
-                break
-            p_hat = p_exact if p_exact else (got / queries if got else 0.0)
-            if p_hat > 0:
-                size = math.ceil(1.1 * need / p_hat) + 16
-            else:
-                size = 1024 * 4**seen
-        else:
-            size = budget - queries
-            if size == 0:
-                break
-        size = min(size, _MAX_BATCH, max_queries - queries)
-        if size <= 0:
-            stats = SamplingStats.classical(queries=queries, accepted=got, wall_s=time.perf_counter() - t0,
-                                            evaluations=queries * draw_evaluations(ddn, a))
-            samples = np.concatenate(chunks) if chunks else np.empty((0, len(qcols)), dtype=np.int64)
-            raise BudgetExhausted(
-                f"rejection sampling hit max_queries={max_queries} with {got} of {accepted} samples "
-                f"accepted (observation {ddn.observation_labels[o]!r}, action {ddn.action_labels[a]!r})",
-                stats=stats,
-                samples=samples,
-            )
-        out = plan.draw(cdf, ddn.state_shape, size, gen)
-        hit = np.flatnonzero(np.all(out[:, ocols] == ovals, axis=1))
-        seen += 1
-        if accepted is not None and hit.size >= need:
-            hit = hit[:need]
-            queries += int(hit[-1]) + 1  # sequential semantics: stop at the l-th acceptance
-        else:
-            queries += size
-        got += hit.size
-        chunks.append(out[hit][:, qcols])
-    samples = np.concatenate(chunks) if chunks else np.empty((0, len(qcols)), dtype=np.int64)
-    return samples, SamplingStats.classical(queries=queries, accepted=got, wall_s=time.perf_counter() - t0,
-                                            evaluations=queries * draw_evaluations(ddn, a))
+
+class _RejectionChunks(QueryDrawer):
+    """Rejection sampling's chunks of one query: ancestral draws of the slice, kept where every
+    observation variable has its wanted value."""
+
+    what = "rejection sampling"
+
+    def __init__(self, ddn, query, accepted, gen, t0):
+        a, o, self.cdf, wanted, self.p_exact, self.plan = query
+        super().__init__(ddn, a, o, accepted)
+        self.gen, self.t0 = gen, t0
+        self.ocols = [self.plan.col[n] for n in ddn.observations]
+        self.ovals = np.array([wanted[n] for n in ddn.observations])
+        self.qcols = [self.plan.col[n] for n in ddn.next_states]
+        self.got = 0
+        self.chunks: list[np.ndarray] = []
+
+    def progress_one(self, queries):
+        got = self.got
+        p_hat = self.p_exact if self.p_exact else (got / queries if got else 0.0)
+        return self.accepted - got, p_hat
+
+    def draw_one(self, size):
+        out = self.plan.draw(self.cdf, self.ddn.state_shape, size, self.gen)
+        hit = np.flatnonzero(np.all(out[:, self.ocols] == self.ovals, axis=1))
+        if self.accepted is not None and hit.size >= self.accepted - self.got:
+            hit = hit[: self.accepted - self.got]
+            size = int(hit[-1]) + 1  # sequential semantics: stop at the l-th acceptance
+        self.got += hit.size
+        self.chunks.append(out[hit][:, self.qcols])
+        return size
+
+    def unmet_one(self):
+        return self.accepted - self.got != 0
+
+    def shortfall(self, i):
+        return f"{self.got} of {self.accepted} samples accepted"
+
+    def samples(self):
+        return np.concatenate(self.chunks) if self.chunks else np.empty((0, len(self.qcols)), dtype=np.int64)
+
+    def stats(self, queries):
+        return SamplingStats.classical(queries=queries, accepted=self.got, wall_s=time.perf_counter() - self.t0,
+                                       evaluations=queries * draw_evaluations(self.ddn, self.a))
 
 
 def empirical_belief(ddn: DynamicDecisionNetwork, samples: np.ndarray) -> np.ndarray:

@@ -1,16 +1,15 @@
 """The weighted belief-update samplers: likelihood weighting (:func:`weighted_sample`) and the
-evidence-aware proposal (:func:`proposal_sample`), one draw loop for both, and their estimates
-(:func:`effective_sample_size`, :func:`weighted_belief`)."""
+evidence-aware proposal (:func:`proposal_sample`), their chunks of the one draw loop
+(:mod:`qbrl.sampling.loop`), and their estimates (:func:`effective_sample_size`,
+:func:`weighted_belief`)."""
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Any
 
 import numpy as np
 
-from ..errors import BudgetExhausted
 from ..evaluations import draw_evaluations, proposal_evaluations
 from ..exact import (
     next_given_states,
@@ -18,7 +17,8 @@ from ..exact import (
 from ..model import DynamicDecisionNetwork
 from ..rng import RngLike, as_generator
 from ..stats import SamplingStats
-from .ancestral import _MAX_BATCH, DEFAULT_MAX_QUERIES, _evidence_query
+from .ancestral import DEFAULT_MAX_QUERIES, _evidence_query
+from .loop import QueryDrawer
 
 __all__ = ["weighted_sample", "proposal_sample", "weighted_belief", "effective_sample_size"]
 
@@ -84,9 +84,9 @@ def weighted_sample(
         return out[:, qcols], w
 
     per_draw = draw_evaluations(ddn, a, "weighted")
-    return _weighted_loop(ddn, a, o, draw, accepted=accepted, budget=budget, max_queries=max_queries,
-                          p_exact=p_exact, what="likelihood weighting", backend="weighted", t0=t0,
-                          evaluations=lambda queries: queries * per_draw)
+    drawer = _WeightedChunks(ddn, a, o, draw, accepted=accepted, p_exact=p_exact, what="likelihood weighting",
+                             backend="weighted", t0=t0, evaluations=lambda queries: queries * per_draw)
+    return drawer.result(drawer.run(budget, max_queries))
 
 
 def proposal_sample(
@@ -124,97 +124,118 @@ def proposal_sample(
     t0 = time.perf_counter()
     gen = as_generator(rng)
     a, o, cdf, wanted, p_exact, _ = _evidence_query(ddn, belief, action, observation, accepted, budget, max_queries)
-    S = ddn.n_states
-    slot = np.full(S, -1, dtype=np.int64)  # joint s -> row of the conditional tables
-    weights: list[np.ndarray] = []
-    cums: list[np.ndarray] = []
-    flat = np.empty(0)
-    wvec = np.empty(0)
-
-    def draw(size: int) -> tuple[np.ndarray, np.ndarray]:
-        nonlocal flat, wvec
-        s = np.minimum(np.searchsorted(cdf, gen.random(size), side="right"), cdf.size - 1)
-        new = np.unique(s[slot[s] < 0])
-        if new.size:
-            rows = next_given_states(ddn, a, o, new)  # (m, S') = P(s', o | s, a)
-            w = rows.sum(axis=1)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                c = np.cumsum(rows, axis=1) / w[:, None]
-            c[~(w > 0)] = 1.0
-            c[:, -1] = 1.0
-            slot[new] = wvec.size + np.arange(new.size)
-            weights.append(w)
-            cums.append(c)
-            allc = np.concatenate(cums)
-            flat = (allc + np.arange(allc.shape[0])[:, None]).reshape(-1)
-            wvec = np.concatenate(weights)
-        r = slot[s]
-        s2 = np.searchsorted(flat, r + gen.random(size), side="right") - r * S
-        s2 = np.clip(s2, 0, S - 1)
-        x = np.stack(np.unravel_index(s2, ddn.state_shape), axis=1) if ddn.state_shape else s2[:, None]
-        return x.astype(np.int64), wvec[r]
-
+    draws = _ProposalDraws(ddn, a, o, cdf, gen)
     per_draw = draw_evaluations(ddn, a, "proposal")
     per_state = proposal_evaluations(ddn, a)
-    return _weighted_loop(ddn, a, o, draw, accepted=accepted, budget=budget, max_queries=max_queries,
-                          p_exact=p_exact, what="the proposal update", backend="proposal", t0=t0,
-                          evaluations=lambda queries: queries * per_draw + int((slot >= 0).sum()) * per_state,
-                          first=2 * (accepted or 0) + 16)  # its weights rarely vanish: start small
+    drawer = _WeightedChunks(ddn, a, o, draws, accepted=accepted, p_exact=p_exact, what="the proposal update",
+                             backend="proposal", t0=t0,
+                             evaluations=lambda queries: queries * per_draw + draws.distinct() * per_state,
+                             first=2 * (accepted or 0) + 16)  # its weights rarely vanish: start small
+    return drawer.result(drawer.run(budget, max_queries))
 
 
-def _weighted_loop(ddn, a, o, draw, *, accepted, budget, max_queries, p_exact, what, backend, t0, evaluations,
-                   first=1024):
-    """The draw loop of the weighted samplers: ``draw(size)`` gives ``(particles, weights)``; stop
-    at ESS >= ``accepted`` (queries up to the first draw that reaches it) or after ``budget``
-    draws; ``max_queries`` raises :class:`qbrl.BudgetExhausted`. Without a rate to go by, the
-    batches grow from ``first`` draws by 4x while the ESS is 0."""
-    width = len(ddn.next_states)
-    xs: list[np.ndarray] = []
-    ws: list[np.ndarray] = []
-    queries = 0
-    s1 = s2 = 0.0
-    seen = 0
+class _ProposalDraws:
+    """The proposal's draws of one query: calling it with ``size`` gives ``(particles, weights)``. The
+    conditional tables P(s' | s, a, o) and weights P(o | s, a) grow by the distinct s drawn."""
 
-    def stats() -> SamplingStats:
-        w = np.concatenate(ws) if ws else np.empty(0)
-        ess = min(effective_sample_size(w), float(w.size))
-        return SamplingStats.weighted(queries=queries, nonzero=int(w.size), ess=ess, wall_s=time.perf_counter() - t0,
-                                      evaluations=evaluations(queries), backend=backend)
+    def __init__(self, ddn: DynamicDecisionNetwork, a: int, o: int, cdf: np.ndarray, gen: np.random.Generator):
+        self.ddn, self.a, self.o, self.cdf, self.gen = ddn, a, o, cdf, gen
+        self.slot = np.full(ddn.n_states, -1, dtype=np.int64)  # joint s -> row of the conditional tables
+        self.weights: list[np.ndarray] = []
+        self.cums: list[np.ndarray] = []
+        self.flat = np.empty(0)
+        self.wvec = np.empty(0)
 
-    while True:
-        if accepted is not None:
-            ess = s1 * s1 / s2 if s2 > 0 else 0.0
-            if accepted == 0 or ess >= accepted * (1 - 1e-12):
-                break
-            rate = ess / queries if ess > 0 else (p_exact or 0.0)
-            size = math.ceil(1.2 * (accepted - ess) / rate) + 16 if rate > 0 else first * 4**seen
-        else:
-            size = budget - queries
-            if size == 0:
-                break
-        size = min(size, _MAX_BATCH, max_queries - queries)
-        if size <= 0:
-            raise BudgetExhausted(
-                f"{what} hit max_queries={max_queries} with ESS {s1 * s1 / s2 if s2 else 0.0:.3g} "
-                f"of {accepted} (observation {ddn.observation_labels[o]!r}, action {ddn.action_labels[a]!r})",
-                stats=stats(),
-                samples=np.concatenate(xs) if xs else np.empty((0, width), dtype=np.int64),
-            )
-        x, w = draw(size)
-        seen += 1
-        if accepted is not None:
-            stop = _first_reaching(s1 + np.cumsum(w), s2 + np.cumsum(w * w), accepted)
+    def distinct(self) -> int:
+        """The distinct slice-t states drawn so far (one elimination each)."""
+        return int((self.slot >= 0).sum())
+
+    def _add(self, new: np.ndarray) -> None:
+        """Rows of the conditional tables for the new states ``new``."""
+        rows = next_given_states(self.ddn, self.a, self.o, new)  # (m, S') = P(s', o | s, a)
+        w = rows.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            c = np.cumsum(rows, axis=1) / w[:, None]
+        c[~(w > 0)] = 1.0
+        c[:, -1] = 1.0
+        self.slot[new] = self.wvec.size + np.arange(new.size)
+        self.weights.append(w)
+        self.cums.append(c)
+        allc = np.concatenate(self.cums)
+        self.flat = (allc + np.arange(allc.shape[0])[:, None]).reshape(-1)
+        self.wvec = np.concatenate(self.weights)
+
+    def __call__(self, size: int) -> tuple[np.ndarray, np.ndarray]:
+        cdf, S, shape = self.cdf, self.ddn.n_states, self.ddn.state_shape
+        s = np.minimum(np.searchsorted(cdf, self.gen.random(size), side="right"), cdf.size - 1)
+        new = np.unique(s[self.slot[s] < 0])
+        if new.size:
+            self._add(new)
+        r = self.slot[s]
+        s2 = np.searchsorted(self.flat, r + self.gen.random(size), side="right") - r * S
+        s2 = np.clip(s2, 0, S - 1)
+        x = np.stack(np.unravel_index(s2, shape), axis=1) if shape else s2[:, None]
+        return x.astype(np.int64), self.wvec[r]
+
+
+class _WeightedChunks(QueryDrawer):
+    """The chunks of the weighted samplers: ``draw(size)`` gives ``(particles, weights)``; the
+    ``accepted`` rule stops at ESS >= ``accepted`` (queries up to the first draw that reaches it).
+    Without a rate to go by, the chunks grow from ``first`` draws by 4x while the ESS is 0."""
+
+    factor = 1.2
+
+    def __init__(self, ddn, a, o, draw, *, accepted, p_exact, what, backend, t0, evaluations, first=1024):
+        super().__init__(ddn, a, o, accepted)
+        self.draws, self.p_exact, self.what, self.backend = draw, p_exact, what, backend
+        self.t0, self.evaluations, self.first = t0, evaluations, first
+        self.xs: list[np.ndarray] = []
+        self.ws: list[np.ndarray] = []
+        self.s1 = self.s2 = 0.0
+
+    def ess(self) -> float:
+        return self.s1 * self.s1 / self.s2 if self.s2 > 0 else 0.0
+
+    def progress_one(self, queries):
+        ess = self.ess()
+        rate = ess / queries if ess > 0 else (self.p_exact or 0.0)
+        return self.accepted - ess, rate
+
+    def draw_one(self, size):
+        x, w = self.draws(size)
+        if self.accepted is not None:
+            stop = _first_reaching(self.s1 + np.cumsum(w), self.s2 + np.cumsum(w * w), self.accepted)
             if stop is not None:
                 x, w, size = x[: stop + 1], w[: stop + 1], stop + 1
-        queries += size
-        s1 += float(w.sum())
-        s2 += float(np.dot(w, w))
+        self.s1 += float(w.sum())
+        self.s2 += float(np.dot(w, w))
         keep = w > 0
-        xs.append(x[keep])
-        ws.append(w[keep])
-    x = np.concatenate(xs) if xs else np.empty((0, width), dtype=np.int64)
-    w = np.concatenate(ws) if ws else np.empty(0)
-    return x, w, stats()
+        self.xs.append(x[keep])
+        self.ws.append(w[keep])
+        return size
+
+    def unmet_one(self):
+        return self.ess() < self.accepted * (1 - 1e-12)
+
+    def shortfall(self, i):
+        return f"ESS {self.ess():.3g} of {self.accepted}"
+
+    def samples(self):
+        return np.concatenate(self.xs) if self.xs else np.empty((0, len(self.ddn.next_states)), dtype=np.int64)
+
+    def _weights(self):
+        return np.concatenate(self.ws) if self.ws else np.empty(0)
+
+    def stats(self, queries):
+        w = self._weights()
+        ess = min(effective_sample_size(w), float(w.size))
+        return SamplingStats.weighted(queries=queries, nonzero=int(w.size), ess=ess,
+                                      wall_s=time.perf_counter() - self.t0, evaluations=self.evaluations(queries),
+                                      backend=self.backend)
+
+    def result(self, queries):
+        """``(particles, weights, stats)`` after ``queries`` draws."""
+        return self.samples(), self._weights(), self.stats(queries)
 
 
 def weighted_belief(ddn: DynamicDecisionNetwork, samples: np.ndarray, weights: Any) -> np.ndarray:
