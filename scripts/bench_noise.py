@@ -142,7 +142,7 @@ def measure_backend(name, backend, spec_or_device, qs, *, accepted, cap, gen, ks
     limit = float("inf") if target is not None else None
     for qname, ddn, belief, a, o in qs:
         cx = cx_of(ddn, a, o, target)
-        p = BeliefQuery(ddn, belief, a, o, accepted=1).p_exact
+        p = BeliefQuery(ddn, belief, a, o, accepted=1).p_dense
         for k in ks_for(p):
             acc = max(float(acceptance_probability(k, p)), p)
             shots = int(min(cap, math.ceil(accepted / acc)))
@@ -328,7 +328,7 @@ def advantage_row(spec: str, *, action: int = 0) -> dict:
     o = typical_observation(p_obs)
     costs = per_ess_costs(tables, belief, action, o)
     p = costs["p"]
-    p_engine = BeliefQuery(ddn, belief, action, o, accepted=1).p_exact
+    p_engine = BeliefQuery(ddn, belief, action, o, accepted=1).p_dense
     if abs(p - p_engine) > 1e-9 * max(1.0, p):
         raise AssertionError(f"{spec}: dense-table P(o|b,a) {p} != the engine's {p_engine}")
     tpl = belief_update_template(ddn, action, o)
@@ -625,7 +625,7 @@ def mitigation_rows(devices=MITIGATION_DEVICES, *, seed: int, accepted: int = MI
     belief, a, o = [0.5, 0.5], 0, 1
     tpl = belief_update_template(ddn, a, o)
     post = belief_update(ddn, ddn.validate_belief(belief), a, o)
-    p = BeliefQuery(ddn, belief, a, o, accepted=1).p_exact
+    p = BeliefQuery(ddn, belief, a, o, accepted=1).p_dense
     backends = [(f"model e2={e2:g}", noisy_backend(spec=NoiseSpec.device_like(e2)), NoiseSpec.device_like(e2), None)
                 for e2 in model_e2]
     for dev in devices:

@@ -38,7 +38,9 @@ CASES = {  # name -> (problem, planner keywords, seed)
                        {"belief": "quantum", "backend": "ideal", "schedule": "exponential", **SAMPLED}, 9),
     "random-obs-rich-quantum": ("random:states=4,obs=3,max_parents=2,concentration=0.1,seed=1",
                                 {"belief": "quantum", "backend": "ideal", "schedule": "warm", **SAMPLED}, 10),
-    # the circuit paths (issue 17): real Aer circuits, seeded from the planner's rng
+    # the circuit paths (issue 17): real Aer circuits, seeded from the planner's rng; re-pinned when
+    # ladders became Aer's default at every width (same law, other draws; the counts path below
+    # keeps the first records)
     "tiger-aer-exponential": ("tiger", {"belief": "quantum", "backend": "aer", **SAMPLED}, 11),
     "robot-aer-optimal-budget": ("robot", {"belief": "quantum", "backend": "aer", "schedule": "optimal",
                                            "budget": 30, **SAMPLED}, 12),
@@ -48,6 +50,11 @@ CASES = {  # name -> (problem, planner keywords, seed)
     "tiger-weighted": ("tiger", {"belief": "weighted", **SAMPLED}, 15),
     "robot-proposal-h3": ("robot", {"belief": "proposal", "horizon": 3, **SAMPLED}, 16),
     "gridworld-weighted-budget": ("gridworld", {"belief": "weighted", "budget": 20, **SAMPLED}, 17),
+    # Aer's counts path (one circuit per (template, k), shots from Aer): the default path before
+    # ladders became the default at every width; these records equal the cases above as first pinned
+    "tiger-aer-counts-exponential": ("tiger", "aer-counts:exponential", 11),
+    "robot-aer-counts-optimal-budget": ("robot", "aer-counts:optimal:30", 12),
+    "tiger-aer-mps-counts-warm": ("tiger", "aer-mps-counts:warm", 13),
     # the noise-aware schedule on a noisy Aer sampler, calibrated for the network
     "tiger-noise-aware": ("tiger", "noise-aware", 18),
     "tiger-shots": ("tiger", {"belief": "quantum", "backend": "ideal", "observation": "shots", "reward": "direct",
@@ -63,7 +70,22 @@ def _noise_aware(ddn) -> dict:
             **SAMPLED}
 
 
+def _aer_counts(spec: str):
+    """``"aer-counts:SCHEDULE[:BUDGET]"``: quantum rejection on Aer with ``ladder=False``."""
+    def build(ddn) -> dict:
+        from qbrl.planning import QuantumRejection
+        from qbrl.quantum import AerExecutor, make_schedule
+
+        name, schedule, *budget = spec.split(":")
+        method = {"method": "matrix_product_state", "label": "aer-mps"} if name == "aer-mps-counts" else {}
+        kw = {"belief": QuantumRejection(AerExecutor(ladder=False, **method), make_schedule(schedule)), **SAMPLED}
+        return {**kw, "budget": int(budget[0])} if budget else kw
+    return build
+
+
 KEYWORDS = {"noise-aware": _noise_aware}  # cases whose keywords are objects built for the network
+KEYWORDS.update({spec: _aer_counts(spec) for spec in
+                 ("aer-counts:exponential", "aer-counts:optimal:30", "aer-mps-counts:warm")})
 
 
 def record(problem: str, kw: dict, seed: int) -> dict:

@@ -66,7 +66,7 @@ def test_saved_distributions_are_the_exact_amplified_laws():
     for k, cdf in enumerate(cdfs):
         p = np.diff(np.concatenate(([0.0], cdf)))
         assert p[accept].sum() == pytest.approx(math.sin((2 * k + 1) * th) ** 2, abs=1e-9)
-    assert q.p_exact == pytest.approx(math.sin(th) ** 2) and nq == 1
+    assert q.p_dense == pytest.approx(math.sin(th) ** 2) and nq == 1
 
 
 def test_ladder_same_seed_same_samples_and_mixed_widths(monkeypatch):

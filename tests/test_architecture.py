@@ -84,7 +84,7 @@ def _metrics():
 
 
 METRICS = _metrics()
-MAX_COMPLEX = 26  # functions above complexity 12 (issue 17: 53 -> at most 26)
+MAX_COMPLEX = 0  # functions above complexity 12 (issue 17: 53 -> none)
 
 
 def test_no_import_circles_lazy_imports_included():

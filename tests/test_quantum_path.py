@@ -246,7 +246,7 @@ def test_beliefs_as_parameter_sets_of_one_circuit_match_exact(backend):
     rng = np.random.default_rng(5)
     b1, b2 = (rng.dirichlet(np.ones(d.n_states)).reshape(d.state_shape) for _ in range(2))
     qs = [BeliefQuery(d, b, 1, 1, accepted=800) for b in (b1, b2)]
-    ex_ = make_executor(backend)
+    ex_ = AerExecutor(ladder=False) if backend == "aer" else make_executor(backend)  # the counts path merges
     circuits = []
     real = ex_._merge
 

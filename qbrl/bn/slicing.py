@@ -37,6 +37,7 @@ import numpy as np
 
 from ..derived import DerivedCache
 from ..errors import LimitExceeded, ModelError
+from ..guards import qubit_width
 from ..model import DynamicDecisionNetwork, Variable
 from .network import StaticNetwork
 
@@ -45,10 +46,6 @@ __all__ = ["OneSlice", "one_slice", "MAX_JOINT_STATES", "CONSTANT_OBSERVATION"]
 MAX_JOINT_STATES = 1 << 22  # joint values of the unobserved kept variables (the DDN's dense belief)
 CONSTANT_OBSERVATION = "@evidence"
 _CACHE = DerivedCache("bn.slice")
-
-
-def _width(card: int) -> int:
-    return max(1, (int(card) - 1).bit_length())
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,7 +69,7 @@ class OneSlice:
     @property
     def qubits(self) -> int:
         """Σ ceil(log2 card) over :attr:`compiled` (no ancilla): the register B acts on."""
-        return sum(_width(self.ddn.card(n)) for n in self.compiled)
+        return sum(qubit_width(self.ddn.card(n)) for n in self.compiled)
 
     @property
     def constant_observation(self) -> bool:

@@ -8,6 +8,7 @@ are reproducible.
 
 from __future__ import annotations
 
+import functools
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -80,15 +81,20 @@ def as_target(target: Any = None) -> CompileTarget:
     raise TypeError(f"cannot use {type(target).__name__} as a target: give None, basis gate names or a BackendV2")
 
 
+@functools.cache
+def _known_gates() -> frozenset[str]:
+    """Qiskit's standard gate names (building the mapping instantiates every gate: once)."""
+    from qiskit.circuit.library import get_standard_gate_name_mapping
+
+    return frozenset(get_standard_gate_name_mapping()) | {"measure", "reset", "delay", "barrier"}
+
+
 def _basis_names(target: Sequence) -> tuple[str, ...]:
     """A list of basis gate names, checked: non-empty names of Qiskit's standard gates."""
     basis = tuple(str(g).strip() for g in target)
     if not basis or any(not g for g in basis):
         raise ValueError(f"basis gate list must name gates, got {list(target)!r}")
-    from qiskit.circuit.library import get_standard_gate_name_mapping
-
-    known = set(get_standard_gate_name_mapping()) | {"measure", "reset", "delay", "barrier"}
-    unknown = [g for g in basis if g not in known]
+    unknown = [g for g in basis if g not in _known_gates()]
     if unknown:
         raise ValueError(f"unknown basis gate{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}: "
                          f"use Qiskit's standard gate names, e.g. {','.join(DEFAULT_BASIS)} or cz,rz,sx,x")

@@ -9,8 +9,8 @@ the rest of the fast path and importable from here): on an untested qiskit-aer, 
 ``QBRL_AER_FAST_PATH=0``, the stock ``AerSimulator`` runs instead, with the same counts. What an
 executor keeps between calls is bounded (:class:`SizedLRU`; docs/quantum.md).
 
-**Ladder mode** (``ladder=True``; the default from :data:`LADDER_QUBITS` qubits on, where
-simulation dominates): per (template, belief) one circuit B, G, G, … up to the deepest k the call
+**Ladder mode** (``ladder=True``; the default at every width, :data:`LADDER_QUBITS`, on targets
+without routing): per (template, belief) one circuit B, G, G, … up to the deepest k the call
 needs, with Aer's ``save_probabilities`` of the measured qubits after B and after every G; the
 shots of B·G^k are drawn (with the engine's rng) from the k-th saved distribution. That is the
 same law as running B·G^k with shots, since Aer too samples the shots of a circuit measured at
@@ -53,7 +53,11 @@ __all__ = [
     "LADDER_CACHE_BYTES", "SizedLRU", "fast_path_problem", "simulator_class",
 ]
 
-LADDER_QUBITS = 16  # ladder mode by default from this many qubits on (where simulation dominates)
+# ladder mode by default from this many qubits on: every width. Measured (warm lookahead decisions,
+# H = 2, l = 5, one thread): tiger 21 -> 12 ms, robot 39 -> 29, 1d 25 -> 17, network 88 -> 64,
+# shuttle.95 45 -> 31, 4x3.95 4959 -> 1900 ms; Aer's per-experiment cost dominates small circuits,
+# and a ladder is one experiment per (template, belief) instead of one per (template, k)
+LADDER_QUBITS = 1
 MAX_FIRST_DEPTH = 64  # a first ladder goes to k = ceil(1/sqrt(P̂)) at most this deep
 
 # --- what the executor keeps (estimates, measured with qiskit 2.6 / qiskit-aer 0.18; the

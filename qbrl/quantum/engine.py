@@ -110,7 +110,7 @@ class _Call:
         self.executor.prepare(queries)
         self.runs = [QueryRun(q, self.sched, max_queries) for q in queries]
         for r in self.runs:  # guard: refuse at once what even the best schedule cannot do within max_queries
-            check_expected_queries(r.q.p_exact, r.q.accepted, max_queries, label=r.q.label,
+            check_expected_queries(r.q.p_dense, r.q.accepted, max_queries, label=r.q.label,
                                    stats=r.stats(self.executor.label), samples=r.result())
         self.rounds = self.pubs = 0
         self.sim_s = 0.0

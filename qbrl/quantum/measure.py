@@ -74,7 +74,7 @@ def measure_k(ddn: DynamicDecisionNetwork, belief: Any, action: Any, observation
     [(samples, st)] = sample_many([q], sampler, rng=rng)
     post = belief_update(ddn, q.belief, q.action, q.observation)
     emp = empirical_distribution(samples, ddn.state_shape)
-    p = q.p_exact
+    p = q.p_dense
     return KPoint(k=int(k), p=float(p), shots=st.shots, accepted=st.accepted, queries=st.queries,
                   acceptance_ideal=float(acceptance_probability(k, p)),
                   tvd=total_variation(emp, post) if st.accepted else math.nan)

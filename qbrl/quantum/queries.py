@@ -29,7 +29,7 @@ class BeliefQuery:
 
     Give exactly one of ``accepted`` (samples wanted) and ``budget`` (queries to spend).
     ``p_estimate`` is the caller's estimate of P(o | b, a), used by the cost-optimal schedule.
-    Building a query runs no inference: :attr:`p_exact` is computed on first use only.
+    Building a query runs no inference: :attr:`p_dense` is computed on first use only.
     """
 
     ddn: DynamicDecisionNetwork
@@ -67,7 +67,11 @@ class BeliefQuery:
 
     @property
     def p_exact(self) -> float | None:
-        """Exact P(e) when the network is small enough to know it cheaply, else None."""
+        """Deprecated alias of :attr:`p_dense` (one release)."""
+        import warnings
+
+        warnings.warn("BeliefQuery.p_exact is deprecated: use p_dense (cheap, or None) or exact_p_evidence()",
+                      DeprecationWarning, stacklevel=2)
         return self.p_dense
 
     def exact_p_evidence(self) -> float:
