@@ -15,7 +15,8 @@ Per problem (``--problems``, default tiger, robot, the shipped Cassandra files o
 every agent gets a freshly loaded network, so
 ``first_decision_s`` includes compiling every template the decision uses; then ``--warm``
 decisions (other seeds) compile what later decisions touch, and the median of the timed
-repetitions is the warm decision. ``belief_queries`` is the mean belief-update queries per
+repetitions is the warm decision (Qiskit's plugins are loaded by one tiny transpile before any
+timing). ``belief_queries`` is the mean belief-update queries per
 decision, ``aer_simulation_share`` the fraction of the Aer decisions' wall time that Aer itself
 reports simulating (result metadata ``time_taken_execute``); the rest is Python: compiling,
 binding, decoding, the planner. Where one Aer decision takes over ``--aer-single-s`` seconds
@@ -118,6 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--string-reps", type=int, default=100, help="rejection_sample calls per string-path timing")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
+    _load_qiskit()
 
     top = {agent: time_agent(args.problem, agent, args)["median_s"] for agent in ("exact",) + AGENTS}
     ratios = {
@@ -185,6 +187,14 @@ def main(argv: list[str] | None = None) -> int:
     for g in result["goals"]:
         print(f"goal {g['goal']}: {g['value']} (limit {g['limit']}) {'met' if g['met'] else 'NOT met'}")
     return 0
+
+
+def _load_qiskit() -> None:
+    """One tiny transpile first: a fresh process loads Qiskit's plugins (~3 s) on its first
+    transpile, which is not the first decision's own compile time."""
+    from qiskit import QuantumCircuit, transpile
+
+    transpile(QuantumCircuit(1), basis_gates=["cx", "rz", "sx", "x"])
 
 
 def string_path(reps: int) -> dict:

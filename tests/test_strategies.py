@@ -194,3 +194,32 @@ def test_records_carry_their_semantics_not_a_label():
     assert (classical + weighted).effective_samples == pytest.approx(9.0)
     relabelled = SamplingStats.weighted(queries=10, nonzero=8, ess=4.0, backend="my-particles")
     assert (classical + relabelled).effective_samples == pytest.approx(9.0)
+
+
+@pytest.mark.parametrize("get", [
+    lambda: __import__("qbrl.planning.estimators", fromlist=["x"]).merge_stats,
+    lambda: __import__("qbrl.planning.estimators", fromlist=["x"]).empty_resources,
+    lambda: __import__("qbrl.planning.estimators", fromlist=["x"]).QuantumRejection,
+    lambda: __import__("qbrl.planning.estimators", fromlist=["x"]).belief_updates,
+    lambda: __import__("qbrl.planning", fromlist=["x"]).tree_factors,
+    lambda: BeliefQuery(qbrl.load("tiger"), [0.5, 0.5], 0, 0, accepted=1).p_exact,
+], ids=["merge_stats", "empty_resources", "estimators.QuantumRejection", "estimators.belief_updates",
+        "planning.tree_factors", "BeliefQuery.p_exact"])
+def test_dead_names_warn_for_one_release(get):
+    with pytest.warns(DeprecationWarning):
+        assert get() is not None
+
+
+def test_return_info_is_deprecated_but_kept():
+    tiger = qbrl.load("tiger")
+    q = [BeliefQuery(tiger, [0.5, 0.5], 0, 0, accepted=3)]
+    with pytest.warns(DeprecationWarning):
+        batch, info = sample_many(q, backend="ideal", rng=0, return_info=True)
+    assert info is batch.info and info.rounds >= 1
+
+
+def test_names_share_one_executor_per_process():
+    """A name given to rejection_sample again and again resolves to one executor (warm caches)."""
+    a = make_executor("aer", shared=True)
+    assert make_executor("aer", shared=True) is a and make_executor("aer") is not a
+    assert make_executor("aer", shared=True, threads=2) is not a

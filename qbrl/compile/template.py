@@ -190,11 +190,41 @@ class BeliefUpdateTemplate(FixedPointCircuits, QueryTemplate):
         A shot is accepted when its evidence bits equal the observation; next-state values are in
         ``ddn.next_states`` order. Raises ``ValueError`` on codes ``>= card`` (a broken circuit).
         """
-        codes = super().decode(values)
+        table = self._decode_table()
+        if table is not None:  # small registers: one lookup per shot
+            ints = np.asarray(bitarray_ints(values))
+            acc, vals, bad = table
+            if ints.ndim == 1 and ints.size and np.issubdtype(ints.dtype, np.integer) and ints.min() >= 0 \
+                    and ints.max() < acc.size and not bad[ints].any():
+                return acc[ints], vals[ints]
+            if ints.size == 0:
+                return acc[:0], vals[:0]
+        return self._decode_codes(super().decode(values))  # checks and raises as it always did
+
+    def _decode_codes(self, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         nq = len(self.query)
         wanted = np.array([self.evidence[o] for o in self.ddn.observations], dtype=np.int64)
         accept = np.all(codes[:, nq:] == wanted, axis=1)
         return accept, np.ascontiguousarray(codes[:, :nq])
+
+    _TABLE_BITS = 16  # registers up to this many measured bits decode through a lookup table
+
+    def _decode_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """``(accept, next states, invalid)`` of every measured integer, built once (None: too wide)."""
+        table = self._profiles.get("decode")
+        if table is None:
+            bits = len(self.measured_qubits)
+            if bits > self._TABLE_BITS:
+                return None
+            lay = self._profiles.get("packed")
+            if lay is None:
+                lay = self._profiles["packed"] = self.layout.packed(self.measured_variables)
+            codes = lay.codes(np.arange(1 << bits, dtype=np.int64))
+            cards = np.array([lay.card(v) for v in self.measured_variables], dtype=np.int64)
+            bad = np.any(codes >= cards, axis=1)
+            acc, vals = self._decode_codes(codes)
+            table = self._profiles["decode"] = (acc, vals, bad)
+        return table
 
     def amplified_resources(self, k: int, *, target: Any = None, opt: int = 1) -> Resources:
         """:class:`Resources` of the measured ``B·G^k`` (what one shot runs), composed from the
