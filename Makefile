@@ -25,7 +25,7 @@ run: $(RUN_STAMP)
 	$(BIN)/qbrl compare tiger --agents classical,quantum --runs 5 --steps 20 --seed 0
 
 test: $(TEST_STAMP)
-	$(BIN)/python -m pytest -q -n 2 -rs
+	$(BIN)/python -m pytest -q -n 2 --dist worksteal -rs
 
 lint: $(TEST_STAMP)
 	$(BIN)/ruff check qbrl tests scripts
