@@ -218,3 +218,13 @@ def test_a_run_resolves_its_configs_names_once(monkeypatch):
     estimator = built[0].planner.estimator
     assert not isinstance(estimator.executor, str) and not isinstance(estimator.schedule, str)
     assert len(planners) == 4 and all(p is built[0].planner for p in planners)  # one planner for every step
+
+
+def test_a_config_refuses_unregistered_names_at_once():
+    from qbrl.experiments.sweeps import SweepConfig
+
+    with pytest.raises(ValueError, match=r"unknown backend 'qpu'.*'aer-mps'"):
+        SweepConfig("tiger", "quantum", backend="qpu")
+    with pytest.raises(ValueError, match=r"unknown schedule 'fastest'"):
+        SweepConfig("tiger", "quantum", schedule="fastest")
+    assert SweepConfig("tiger", "quantum", backend="aer-mps", schedule="adaptive").backend == "aer-mps"

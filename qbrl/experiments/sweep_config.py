@@ -56,6 +56,7 @@ class SweepConfig:
             raise ValueError(f"unknown agent {self.agent!r}; choose from {AGENT_KINDS}")
         if self.protocol not in PROTOCOLS:
             raise ValueError(f"unknown protocol {self.protocol!r}; choose from {PROTOCOLS}")
+        _check_strategy_names(self.backend, self.schedule)
         for name in ("horizon", "samples", "steps", "budget", "runs", "reward_samples", "observation_samples"):
             v = getattr(self, name)
             if v is None and name in ("budget", "runs", "reward_samples", "observation_samples"):
@@ -79,6 +80,18 @@ class SweepConfig:
         """12 hex digits of SHA-256 over the canonical JSON of :meth:`key`."""
         text = json.dumps(self.key(), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def _check_strategy_names(backend, schedule) -> None:
+    """A config's backend and schedule are registered names (or a schedule's int k): a bad name
+    is refused when the config is made, not later in a worker."""
+    from ..quantum.registry import BACKEND_NAMES, SCHEDULE_NAMES
+
+    if backend not in BACKEND_NAMES:
+        raise ValueError(f"SweepConfig: unknown backend {backend!r}; choose from {BACKEND_NAMES}")
+    whole = isinstance(schedule, int | np.integer) and not isinstance(schedule, bool) and schedule >= 0
+    if not whole and schedule not in SCHEDULE_NAMES:
+        raise ValueError(f"SweepConfig: unknown schedule {schedule!r}; choose from {SCHEDULE_NAMES} or an int k")
 
 
 def _is_whole(value, low: int) -> bool:
