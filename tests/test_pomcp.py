@@ -203,3 +203,18 @@ def test_docs_page_table_is_the_committed_json():
     result = json.loads((ROOT / "docs" / "bench" / "pomcp.json").read_text())
     assert bench.format_table(result) in (ROOT / "docs" / "pomcp.md").read_text()
     assert set(result["settings"]) >= {"runs", "steps", "seed", "horizon", "samples", "fairness"}
+
+
+def test_an_episode_leaves_the_global_random_generator_alone():
+    import random
+
+    from qbrl.experiments.pomcp import POMCPConfig, PomdpPyModel, run_pomcp_episode
+
+    model = PomdpPyModel(qbrl.load("tiger"))
+    random.seed(11)
+    expected = random.random()
+    random.seed(11)
+    a = run_pomcp_episode(model, POMCPConfig(num_sims=50), steps=3, seed=2)
+    assert random.random() == expected  # not seeded, not consumed
+    b = run_pomcp_episode(model, POMCPConfig(num_sims=50), steps=3, seed=2)
+    assert (a.actions, a.observations, a.work) == (b.actions, b.observations, b.work)

@@ -15,9 +15,10 @@ pomdp-py's; where it raises on particle deprivation (the real o never met in sim
 adapter refills by rejection from the previous particles, else from the uniform belief (as qbrl's
 agents restart), else takes uniform particles, and records which (``UPDATE_KINDS``).
 
-Seeds: pomdp-py draws from Python's global :mod:`random`; :func:`run_pomcp_episode` seeds it per
-episode from run r's agent stream of :func:`qbrl.experiments.run_seeds` (restoring the global state
-after), and the adapter's own draws use a ``random.Random`` from the same stream. The environment
+Seeds: pomdp-py's modules draw from the :mod:`random` they import; for one episode
+:func:`run_pomcp_episode` points those modules at a ``random.Random`` seeded from run r's agent
+stream of :func:`qbrl.experiments.run_seeds` (the same draws as seeding the global generator, which
+stays untouched), and the adapter's own draws use another ``random.Random`` from the same stream. The environment
 is qbrl's :class:`Environment` on run r's environment stream, as for the qbrl agents. A
 ``planning_time`` budget is not reproducible (the simulation count depends on the machine);
 ``num_sims`` is. :func:`run_agent_episode` runs a qbrl agent as :func:`~qbrl.experiments.run_episode`
@@ -29,6 +30,7 @@ from __future__ import annotations
 import bisect
 import contextlib
 import functools
+import importlib
 import io
 import math
 import random
@@ -311,9 +313,7 @@ def run_pomcp_episode(model: PomdpPyModel, config: POMCPConfig, *, steps: int, s
     env = Environment(model.ddn, np.random.default_rng(env_seed))
     py_seed, own_seed = (int(x) for x in agent_seed.generate_state(2))
     rng = random.Random(own_seed)
-    saved = random.getstate()
-    random.seed(py_seed)
-    try:
+    with _pomdp_py_random(random.Random(py_seed)):
         agent = model.agent(config, rng)
         planner = model.planner(config, agent)
 
@@ -322,8 +322,26 @@ def run_pomcp_episode(model: PomdpPyModel, config: POMCPConfig, *, steps: int, s
             return sims, _update(model, planner, agent, model.actions[a], o, config.num_particles, rng)
 
         return _timed(name, run, env, steps, lambda: planner.plan(agent).index, update)
+
+
+# the pomdp-py modules whose draws POMCP makes (each holds the ``random`` module it imported)
+_POMDP_PY_RANDOM_USERS = ("pomdp_py.algorithms.po_rollout", "pomdp_py.algorithms.po_uct",
+                          "pomdp_py.algorithms.pomcp", "pomdp_py.representations.distribution.particles")
+
+
+@contextlib.contextmanager
+def _pomdp_py_random(gen: random.Random):
+    """pomdp-py draws from ``gen`` inside the block (its modules' ``random`` rebound, then restored),
+    so no global generator is seeded or consumed."""
+    mods = [importlib.import_module(m) for m in _POMDP_PY_RANDOM_USERS]
+    saved = [m.random for m in mods]
+    for m in mods:
+        m.random = gen
+    try:
+        yield gen
     finally:
-        random.setstate(saved)
+        for m, r in zip(mods, saved):
+            m.random = r
 
 
 def run_agent_episode(agent: Agent, *, steps: int, seed: int = 0, run: int = 0) -> TimedEpisode:

@@ -90,8 +90,6 @@ def resolve_estimators(*, reward: Any = "exact", observation: Any = "exact", bel
     counts = sample_counts(samples)
     rew = make_reward_estimator(reward, counts.get("reward"))  # in KINDS order: the first missing count is named
     obs = make_observation_estimator(observation, counts.get("observation"))
-    if est.sampled and counts.get("belief") is None and not isinstance(budget, int):
-        raise ValueError("the belief estimator samples: give samples= (an int or {'belief': count})")
     return {"reward": rew, "observation": obs, "belief": est,
             "samples": counts.get("belief") if est.sampled else None, "budget": budget}
 

@@ -95,11 +95,12 @@ def schedule_names(tag: str | None = None) -> tuple[str, ...]:
 
 
 def _check_threads(threads: Any) -> None:
-    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
-        import numpy as np
+    if threads is None:
+        return
+    import numpy as np
 
-        if not (isinstance(threads, np.integer) and threads >= 1):
-            raise ValueError(f"threads must be a positive int (or None for Aer's choice), got {threads!r}")
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+        raise ValueError(f"threads must be a positive int (or None for Aer's choice), got {threads!r}")
 
 
 def _from_sampler(sampler: Any, *, target: Any, opt: int, cache: Any, memory_limit: Any) -> Executor:
@@ -204,17 +205,15 @@ def make_executor(backend: Any = "aer", *, target: Any = None, opt: int = 1, thr
 def make_schedule(schedule: Any = "exponential", **options: Any) -> Schedule:
     """A :class:`~qbrl.quantum.schedules.Schedule` from a name of :data:`SCHEDULES` (``options``
     go to its constructor), an int k (a fixed power), or a Schedule (returned as is)."""
+    import numpy as np
+
     from .schedules import Fixed, Schedule
 
-    if isinstance(schedule, Schedule) and not isinstance(schedule, (str, int)):
+    if isinstance(schedule, Schedule):
         if options:
             raise ValueError("options apply to a schedule given by name, not to a Schedule object")
         return schedule
-    if isinstance(schedule, int) and not isinstance(schedule, bool):
-        return Fixed(int(schedule), **options)
-    import numpy as np
-
-    if isinstance(schedule, np.integer):
+    if isinstance(schedule, (int, np.integer)) and not isinstance(schedule, bool):
         return Fixed(int(schedule), **options)
     entry = SCHEDULES.get(schedule) if isinstance(schedule, str) else None
     if entry is None:
